@@ -1,0 +1,106 @@
+"""The JAX 2D differential-drive world: Khepera and e-puck with their sensors.
+
+Rebuilds, as pure vmappable JAX, the simulators papers 000-002 ran in C (Khepera
+Simulator, EvoRobot*): walls, cylinders, lights and floor zones as padded masked arrays;
+IR proximity (analytic rays or a Miglino et al. 1995-style lookup table), ambient
+light, floor and linear-camera sensors with noise; exact differential-drive kinematics
+with tunnelling-free collisions. See ``world`` for the reset / step contract,
+``params`` for the pytrees, ``sensors`` and ``motion`` for the models, ``arenas`` for
+the paper arenas.
+
+Example::
+
+    world = World(WorldConfig(camera=True))
+    params = make_params(ens3_arena(1), khepera())
+    state = world.reset(key, params)
+    state, obs, info = jax.jit(world.step)(key, state, jnp.array([1.0, 0.8]), params)
+"""
+
+from jaxevo.envs.world2d.arenas import (
+    ARENAS,
+    ENS3_LEVELS,
+    box_walls,
+    ens3_arena,
+    foraging_arena,
+    lightswitch_arena,
+    make_world_arena,
+    random_arena,
+    rl_arena,
+)
+from jaxevo.envs.world2d.params import (
+    BLACK,
+    GREY,
+    WHITE,
+    Arena,
+    Obs,
+    Robot,
+    SensorParams,
+    StepInfo,
+    WorldConfig,
+    WorldParams,
+    WorldState,
+    make_arena,
+    pad_arena,
+    stack_arenas,
+)
+from jaxevo.envs.world2d.robots import ROBOTS, epuck, khepera, make_robot
+from jaxevo.envs.world2d.sensors import (
+    ir_from_raw,
+    ir_response,
+    ir_to_raw,
+    light_from_raw,
+    light_to_raw,
+    make_ir_table,
+)
+from jaxevo.envs.world2d.world import (
+    World,
+    make_params,
+    observe,
+    reset,
+    sensor_params,
+    sensor_rays,
+    step,
+)
+
+__all__ = [
+    "ARENAS",
+    "BLACK",
+    "ENS3_LEVELS",
+    "GREY",
+    "ROBOTS",
+    "WHITE",
+    "Arena",
+    "Obs",
+    "Robot",
+    "SensorParams",
+    "StepInfo",
+    "World",
+    "WorldConfig",
+    "WorldParams",
+    "WorldState",
+    "box_walls",
+    "ens3_arena",
+    "epuck",
+    "foraging_arena",
+    "ir_from_raw",
+    "ir_response",
+    "ir_to_raw",
+    "khepera",
+    "light_from_raw",
+    "light_to_raw",
+    "lightswitch_arena",
+    "make_arena",
+    "make_ir_table",
+    "make_params",
+    "make_robot",
+    "make_world_arena",
+    "observe",
+    "pad_arena",
+    "random_arena",
+    "reset",
+    "rl_arena",
+    "sensor_params",
+    "sensor_rays",
+    "stack_arenas",
+    "step",
+]

@@ -1,0 +1,159 @@
+"""Vectorised 2D geometry of the world: ray casts, clearances and swept-circle contacts.
+
+Layout for speed: every function works on (rays or points) x (elements) arrays, the
+elements being the arena's padded walls / cylinders with masks, then reduces over the
+element axis; float32, no gathers, no data-dependent shapes. Under ``vmap`` a sensor
+model is then a handful of fused elementwise + row-reduction kernels (an unrolled loop
+over elements would split into hundreds of kernels per step).
+
+Ray against segment ``a + s e`` (s in [0, 1]) from ``o`` along unit ``u``: with
+``w = a - o`` and the 2D cross product ``p x q = px qy - py qx``,
+``t = (w x e) / (u x e)`` and ``s = (w x u) / (u x e)``; a hit needs t >= 0, 0 <= s <= 1.
+
+Ray against circle ``(c, r)``: with ``w = c - o``, ``b = w . u``, the nearest hit is
+``t = b - sqrt(b^2 - (w . w - r^2))`` when the discriminant is >= 0 and t >= 0.
+
+Swept circle (radius r, centre moving ``p0 + t d``, t in [0, 1]) against a segment =
+the point against the segment's capsule of radius r: the two side lines offset by r,
+the two end caps (circles of radius r), plus an "already touching and moving inward"
+test so floating-point contact never lets the body sink in.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+INF = jnp.inf
+SHADE_LEVELS = 255  # shades resolve to 1/255, the 256 grey levels of a camera pixel
+_SHADE_BITS = 0xFF
+
+
+def _wall_parts(walls: jax.Array):
+    ax, ay, bx, by = walls[..., 0], walls[..., 1], walls[..., 2], walls[..., 3]
+    return ax, ay, bx - ax, by - ay
+
+
+def ray_walls(ox, oy, ux, uy, walls, mask) -> jax.Array:
+    """Distance along each ray to each wall, inf where missed: (R,) rays -> (R, W)."""
+    ax, ay, ex, ey = _wall_parts(walls)
+    wx = ax[None, :] - ox[:, None]
+    wy = ay[None, :] - oy[:, None]
+    ux, uy = ux[:, None], uy[:, None]
+    inv = 1.0 / (ux * ey - uy * ex)
+    t = (wx * ey - wy * ex) * inv
+    s = (wx * uy - wy * ux) * inv
+    hit = (t >= 0.0) & (s >= 0.0) & (s <= 1.0) & mask[None, :]
+    return jnp.where(hit, t, INF)
+
+
+def ray_circles(ox, oy, ux, uy, circles, mask) -> jax.Array:
+    """Distance along each ray to each circle, inf where missed: (R,) -> (R, C)."""
+    cx, cy, cr = circles[..., 0], circles[..., 1], circles[..., 2]
+    wx = cx[None, :] - ox[:, None]
+    wy = cy[None, :] - oy[:, None]
+    b = wx * ux[:, None] + wy * uy[:, None]
+    disc = b * b - (wx * wx + wy * wy - cr * cr)
+    t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
+    hit = (disc >= 0.0) & (t >= 0.0) & mask[None, :]
+    return jnp.where(hit, t, INF)
+
+
+def _pack(t, shade):
+    """Shade (quantised to 1/255) in the 8 low mantissa bits of a distance >= 0."""
+    q = jnp.round(jnp.clip(shade, 0.0, 1.0) * SHADE_LEVELS).astype(jnp.int32)
+    return (jax.lax.bitcast_convert_type(t, jnp.int32) & ~_SHADE_BITS) | q
+
+
+def nearest_hit(t_walls, t_circles, wall_shade, circle_shade):
+    """Nearest distance per ray and the shade of what it hits (0 where nothing).
+
+    One min-reduction finds both: the shade, quantised to ``round(255 * shade) / 255``,
+    rides in the 8 low mantissa bits of each non-negative float32 distance, whose int32
+    bit patterns order like the floats. The distance keeps 15 mantissa bits (relative
+    error < 3.1e-5); exact ties go to the darker shade.
+    """
+    packed = jnp.minimum(
+        jnp.min(_pack(t_walls, wall_shade), axis=-1),
+        jnp.min(_pack(t_circles, circle_shade), axis=-1),
+    )
+    t_min = jax.lax.bitcast_convert_type(packed & ~_SHADE_BITS, jnp.float32)
+    shade = (packed & _SHADE_BITS).astype(jnp.float32) / SHADE_LEVELS
+    return t_min, jnp.where(jnp.isfinite(t_min), shade, 0.0)
+
+
+def cast_rays(ox, oy, ux, uy, arena):
+    """Ray cast against every wall and cylinder: (t (R,), shade (R,)), t inf if none."""
+    tw = ray_walls(ox, oy, ux, uy, arena.walls, arena.wall_mask)
+    tc = ray_circles(ox, oy, ux, uy, arena.cylinders, arena.cylinder_mask)
+    return nearest_hit(tw, tc, arena.wall_shade, arena.cylinder_shade)
+
+
+def segments_blocked(px, py, qx, qy, walls, mask) -> jax.Array:
+    """True where the segment p -> q (shapes (K,)) crosses a wall (strictly inside)."""
+    ax, ay, ex, ey = _wall_parts(walls)
+    dx, dy = (qx - px)[:, None], (qy - py)[:, None]
+    wx = ax[None, :] - px[:, None]
+    wy = ay[None, :] - py[:, None]
+    inv = 1.0 / (dx * ey - dy * ex)
+    t = (wx * ey - wy * ex) * inv
+    s = (wx * dy - wy * dx) * inv
+    cross = (t > 0.0) & (t < 1.0) & (s >= 0.0) & (s <= 1.0) & mask[None, :]
+    return jnp.any(cross, axis=-1)
+
+
+def clearance(px, py, arena) -> jax.Array:
+    """Distance from points (K,) to the nearest wall or cylinder surface: (K,)."""
+    ax, ay, ex, ey = _wall_parts(arena.walls)
+    rx, ry = px[:, None] - ax, py[:, None] - ay
+    u = jnp.clip((rx * ex + ry * ey) / jnp.maximum(ex * ex + ey * ey, 1e-20), 0.0, 1.0)
+    d2 = (rx - u * ex) ** 2 + (ry - u * ey) ** 2
+    dw = jnp.sqrt(jnp.min(jnp.where(arena.wall_mask, d2, INF), axis=-1))
+    cx, cy, cr = arena.cylinders[:, 0], arena.cylinders[:, 1], arena.cylinders[:, 2]
+    dc = jnp.sqrt((px[:, None] - cx) ** 2 + (py[:, None] - cy) ** 2) - cr
+    dc = jnp.min(jnp.where(arena.cylinder_mask, dc, INF), axis=-1)
+    return jnp.minimum(dw, dc)
+
+
+def _circle_entry(wx, wy, dx, dy, rad):
+    """First t in [0, 1] at which p0 + t d enters a circle; w = p0 - centre."""
+    a = dx * dx + dy * dy
+    b = wx * dx + wy * dy
+    c = wx * wx + wy * wy - rad * rad
+    disc = b * b - a * c
+    t = (-b - jnp.sqrt(jnp.maximum(disc, 0.0))) / jnp.maximum(a, 1e-30)
+    # From outside (c >= 0), approaching (b < 0); touching and moving inward is t = 0.
+    enter = (c >= 0.0) & (b < 0.0) & (disc >= 0.0) & (t <= 1.0)
+    inside_inward = (c < 0.0) & (b < 0.0)
+    return jnp.where(inside_inward, 0.0, jnp.where(enter, jnp.maximum(t, 0.0), INF))
+
+
+def swept_contact(p0x, p0y, dx, dy, radius, arena) -> jax.Array:
+    """First fraction t in [0, 1] of the move p0 -> p0 + d at which a circle of
+    ``radius`` touches a wall or cylinder; inf if the move is free. Scalars in."""
+    ax, ay, ex, ey = _wall_parts(arena.walls)
+    len2 = ex * ex + ey * ey
+    inv_len = jax.lax.rsqrt(jnp.maximum(len2, 1e-24))
+    nx, ny = -ey * inv_len, ex * inv_len
+    rx, ry = p0x - ax, p0y - ay
+    s0 = rx * nx + ry * ny
+    sd = dx * nx + dy * ny
+    sign = jnp.where(s0 >= 0.0, 1.0, -1.0)
+    h0, hd = sign * s0, sign * sd
+    t_side = (h0 - radius) / jnp.where(hd < 0.0, -hd, 1.0)
+    proj = rx * ex + ry * ey
+    along = proj + t_side * (dx * ex + dy * ey)
+    side_ok = (
+        (hd < 0.0) & (h0 >= radius) & (t_side <= 1.0) & (along >= 0.0) & (along <= len2)
+    )
+    # Overlapping the band next to the segment interior and moving inward: t = 0.
+    band = (hd < 0.0) & (h0 < radius) & (proj >= 0.0) & (proj <= len2)
+    t_side = jnp.where(side_ok, t_side, jnp.where(band, 0.0, INF))
+    t_a = _circle_entry(rx, ry, dx, dy, radius)
+    t_b = _circle_entry(rx - ex, ry - ey, dx, dy, radius)
+    t_wall = jnp.minimum(t_side, jnp.minimum(t_a, t_b))
+    t_wall = jnp.min(jnp.where(arena.wall_mask, t_wall, INF))
+    cx, cy, cr = arena.cylinders[:, 0], arena.cylinders[:, 1], arena.cylinders[:, 2]
+    t_cyl = _circle_entry(p0x - cx, p0y - cy, dx, dy, cr + radius)
+    t_cyl = jnp.min(jnp.where(arena.cylinder_mask, t_cyl, INF))
+    return jnp.minimum(t_wall, t_cyl)
