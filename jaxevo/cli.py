@@ -1,0 +1,264 @@
+"""The ``jaxevo`` command line: list tasks, run / resume / sweep evolution, replay the
+best individual, show a run's results.
+
+Every bad input (unknown task or key, a value of the wrong type or range, a missing or
+corrupt run directory, an ``--out`` that already holds a run) prints ONE line to stderr
+naming the problem and the valid choices and exits with code 2, without a traceback and
+without touching what is already on disk. Set ``JAXEVO_DEBUG=1`` to see tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(Exception):
+    """Bad command-line input: one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser("run", help="evolve a task (or --resume a run directory)")
+    p.add_argument(
+        "task", nargs="?", help="task name (see `jaxevo list`) or a .py file"
+    )
+    p.add_argument("--generations", type=int, help="total generations")
+    p.add_argument("--pop", type=int, help="population size")
+    p.add_argument("--seeds", type=int, help="number of replications")
+    p.add_argument("--seed", type=int, help="first seed (default 0)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a param: task.<field>, env.<field> or strategy.<field>",
+    )
+    p.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="run every value in the same call (several --sweep: their product)",
+    )
+    p.add_argument("--strategy", help="strategy name (default: the task's)")
+    p.add_argument("--out", help="new run directory (default runs/<task>-<time>)")
+    p.add_argument("--resume", metavar="DIR", help="continue this run directory")
+    p.add_argument("--quick", action="store_true", help="small sizes (~1 min on CPU)")
+    p.add_argument("--chunk", type=int, help="generations per compiled chunk")
+    p.add_argument("--devices", type=int, help="local devices to shard over (all)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``jaxevo`` command."""
+    parser = _Parser(prog="jaxevo", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    p = sub.add_parser("list", help="list the tasks, one per line")
+    p.set_defaults(func=_cmd_list)
+    _add_run(sub)
+    p = sub.add_parser("replay", help="re-run and draw a run's best individual")
+    p.add_argument("run_dir", metavar="DIR")
+    p.add_argument("--replication", type=int, default=0)
+    p.add_argument("--sweep-point", type=int, default=0)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change the environment for the replay: task.<field> or env.<field>",
+    )
+    p.add_argument("--seed", type=int, default=0, help="key of the replayed episode")
+    p.add_argument("--out", required=True, help="FILE.png or FILE.gif")
+    p.set_defaults(func=_cmd_replay)
+    p = sub.add_parser("show", help="a table of a run's results")
+    p.add_argument("run_dir", metavar="DIR")
+    p.set_defaults(func=_cmd_show)
+    return parser
+
+
+def _cmd_list(args) -> int:
+    import tasks as builtin_tasks
+    from jaxevo.tasks import tasks
+
+    entries = tasks()
+    width = max((len(t.name) for t in entries), default=0)
+    for task in entries:
+        print(f"{task.name.ljust(width)}  {task.description}")
+    for module, reason in sorted(getattr(builtin_tasks, "SKIPPED", {}).items()):
+        print(f"jaxevo: note: tasks.{module} not loaded: {reason}", file=sys.stderr)
+    return 0
+
+
+def _assignments(texts: Sequence[str], parse) -> dict:
+    out = {}
+    for text in texts:
+        key, value = parse(text)
+        if key in out:
+            raise UsageError(f"{key!r} is given twice; give each key once")
+        out[key] = value
+    return out
+
+
+def _default_out(task: str) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{Path(task).stem}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
+
+
+def _warn(message: str) -> None:
+    print(f"jaxevo: warning: {message}", file=sys.stderr)
+
+
+def _cmd_run(args) -> int:
+    from jaxevo.runner import inspect, load_config, make_config, resume, run
+    from jaxevo.runner.params import parse_assignment, parse_sweep
+
+    progress = not args.no_progress
+    if args.resume:
+        fixed = {
+            "--pop": args.pop,
+            "--seeds": args.seeds,
+            "--seed": args.seed,
+            "--strategy": args.strategy,
+            "--set": args.set or None,
+            "--sweep": args.sweep or None,
+            "--quick": args.quick or None,
+        }
+        given = [flag for flag, value in fixed.items() if value is not None]
+        if given:
+            raise UsageError(
+                f"{', '.join(given)} cannot change when resuming (the run's config is "
+                "fixed); only --generations, --chunk and --devices may be given"
+            )
+        config = load_config(args.resume)
+        if (
+            args.task
+            and args.task != config.task
+            and Path(args.task).resolve() != Path(config.task)
+        ):
+            raise UsageError(
+                f"task {args.task!r} does not match the run's task {config.task!r}"
+            )
+        if args.out and Path(args.out).resolve() != Path(args.resume).resolve():
+            raise UsageError("give either --out (a new run) or --resume DIR, not both")
+        result = resume(
+            args.resume,
+            generations=args.generations,
+            chunk=args.chunk,
+            devices=args.devices,
+            progress=progress,
+            warn=_warn,
+        )
+    else:
+        if not args.task:
+            raise UsageError(
+                "run needs TASK (a name from `jaxevo list` or a .py file) or --resume DIR"
+            )
+        config = make_config(
+            args.task,
+            generations=args.generations,
+            pop_size=args.pop,
+            seeds=args.seeds,
+            seed=0 if args.seed is None else args.seed,
+            strategy=args.strategy,
+            overrides=_assignments(args.set, parse_assignment),
+            sweep=_assignments(args.sweep, parse_sweep),
+            chunk=args.chunk,
+            quick=args.quick,
+            devices=args.devices,
+        )
+        out = Path(args.out) if args.out else _default_out(config.task)
+        result = run(config, out=out, progress=progress)
+    print(inspect.table(result.run_dir))
+    print(f"run directory: {result.run_dir}")
+    return 0
+
+
+def _cmd_replay(args) -> int:
+    from jaxevo.runner.inspect import replay
+    from jaxevo.runner.params import parse_assignment
+
+    replay(
+        args.run_dir,
+        args.out,
+        replication=args.replication,
+        sweep_point=args.sweep_point,
+        overrides=_assignments(args.set, parse_assignment),
+        seed=args.seed,
+    )
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_show(args) -> int:
+    from jaxevo.runner.inspect import table
+
+    print(table(args.run_dir))
+    return 0
+
+
+def _one_line(err: BaseException) -> str:
+    if isinstance(err, OSError) and err.strerror:
+        where = f": {err.filename}" if err.filename else ""
+        return f"{err.strerror}{where}"
+    text = str(err).strip() or type(err).__name__
+    return text.splitlines()[0]
+
+
+def _resource_message(err: BaseException) -> str | None:
+    text = str(err)
+    if "RESOURCE_EXHAUSTED" in text or "out of memory" in text.lower():
+        return (
+            "the device ran out of memory; use a smaller --pop, fewer --seeds or fewer "
+            "--sweep values (memory grows with pop x seeds x sweep points)"
+        )
+    return None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``jaxevo``; returns the exit code (2 for bad input)."""
+    parser = build_parser()
+    debug = os.environ.get("JAXEVO_DEBUG", "") not in ("", "0")
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            raise UsageError("jaxevo: give a command: list, run, replay or show")
+        return args.func(args)
+    except (UsageError, ValueError, OSError) as err:
+        if debug:
+            raise
+        print(f"jaxevo: error: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(
+            "jaxevo: interrupted; continue with `jaxevo run --resume DIR`",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except RuntimeError as err:
+        message = _resource_message(err)
+        if message is None or debug:
+            raise
+        print(f"jaxevo: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,235 @@
+"""The compiled part of a run: chunks of generations in one ``lax.while_loop``,
+replications and sweep points as vmapped axes, the population axis sharded over a
+device ``Mesh`` (``NamedSharding``; one device works the same).
+
+State layout: every strategy-state leaf has leading axes (S, R) = (sweep points,
+replications). Generation ``g`` of replication ``r`` uses keys derived only from
+``(seed_r, g)`` by ``fold_in``. Only the evaluation (the expensive, per-individual part)
+is sharded along the population, fenced by an optimization barrier; ask / tell run
+replicated. Measured consequence (tests/run/test_evolve.py): on one machine the metrics
+and genomes are bit-identical whatever the chunking, after a resume, in a sweep or
+alone, and on 1 or 4 devices, provided the strategy itself computes the same batched
+and unbatched (SNES, OpenES, the GA do; CMA-ES's batched linear algebra does not).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from jaxevo.types import clean_fitness
+
+POP_AXIS = "pop"
+STANDARD_METRICS = ("best", "mean", "std", "best_so_far", "n_invalid")
+_INIT_STREAM, _GENERATION_STREAM = 0, 1
+_CACHE: collections.OrderedDict = collections.OrderedDict()
+_CACHE_SIZE = 8
+
+
+def make_mesh(n_devices: int) -> Mesh:
+    """A 1-d mesh over the first ``n_devices`` local devices, axis ``"pop"``."""
+    devices = jax.local_devices()[:n_devices]
+    return Mesh(np.asarray(devices), (POP_AXIS,))
+
+
+def generation_key(seed_key: jax.Array, generation: jax.Array) -> jax.Array:
+    """Key of one generation of one replication, a pure function of (seed, g)."""
+    return jax.random.fold_in(
+        jax.random.fold_in(seed_key, _GENERATION_STREAM), generation
+    )
+
+
+def init_key(seed_key: jax.Array) -> jax.Array:
+    """Key of a replication's strategy init."""
+    return jax.random.fold_in(seed_key, _INIT_STREAM)
+
+
+def _cache_key(obj: Any) -> Any:
+    try:
+        hash(obj)
+    except TypeError:
+        return ("id", id(obj))
+    return obj
+
+
+def _cached(kind: str, task: Any, strategy: Any, extra: tuple, build: Callable) -> Any:
+    key = (kind, _cache_key(task), _cache_key(strategy), extra)
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key][-1]
+    fn = build()
+    _CACHE[key] = (task, strategy, fn)  # holds task/strategy so their ids stay unique
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return fn
+
+
+def build_init(task: Any, strategy: Any, mesh: Mesh) -> Callable:
+    """jitted ``init(strategy_params (S, ...), seeds (R,)) -> states (S, R, ...)``."""
+
+    def build():
+        replicated = NamedSharding(mesh, PartitionSpec())
+
+        def init(strategy_params, seeds):
+            seed_keys = jax.vmap(jax.random.key)(seeds)
+
+            def one(params, seed_key):
+                return strategy.init(init_key(seed_key), params)
+
+            states = jax.vmap(jax.vmap(one, (None, 0)), (0, None))(
+                strategy_params, seed_keys
+            )
+            return jax.lax.with_sharding_constraint(states, replicated)
+
+        return jax.jit(init)
+
+    return _cached("init", task, strategy, (mesh.devices.size,), build)
+
+
+def _generation(task, strategy, mesh, states, task_params, seed_keys, g):
+    """One generation for all (S, R): ask, sharded evaluation, tell, metrics."""
+    replicated = NamedSharding(mesh, PartitionSpec())
+    gen_keys = jax.vmap(lambda k: generation_key(k, g))(seed_keys)
+    ask_keys, eval_keys = jax.vmap(lambda k: tuple(jax.random.split(k)))(gen_keys)
+    genomes, states = jax.vmap(jax.vmap(strategy.ask), (None, 0))(ask_keys, states)
+    genomes = jax.lax.with_sharding_constraint(genomes, replicated)
+    pop = genomes.shape[2]
+    ind_keys = jax.vmap(lambda k: jax.random.split(k, pop))(eval_keys)
+    sharded = NamedSharding(mesh, PartitionSpec(None, None, POP_AXIS))
+    results = jax.vmap(
+        jax.vmap(jax.vmap(task.evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
+    )(ind_keys, jax.lax.with_sharding_constraint(genomes, sharded), task_params)
+    results = _gather(results, replicated)
+    fitness = results.fitness.astype(jnp.float32)
+    states, strategy_metrics = jax.vmap(jax.vmap(strategy.tell))(
+        states, genomes, fitness
+    )
+    states = jax.lax.with_sharding_constraint(states, replicated)
+    metrics = _metrics(fitness, states, strategy_metrics, results)
+    return states, metrics
+
+
+def _gather(results, replicated):
+    """Bring the sharded per-individual results back to every device in ONE collective.
+
+    Packing every leaf into one array makes a single all-gather per generation. The
+    optimization barrier stops XLA fusing the evaluation with what consumes it, so each
+    individual's numbers come out bit-identical whatever the number of devices and the
+    (S, R) layout (without it, fusion decisions that depend on the per-device shapes
+    changed float32 results in the last bit).
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(jax.lax.optimization_barrier(results))
+    packed = jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves], axis=-1)
+    packed = jax.lax.with_sharding_constraint(packed, replicated)
+    return jax.tree_util.tree_unflatten(
+        treedef, [packed[..., i] for i in range(len(leaves))]
+    )
+
+
+def _metrics(fitness, states, strategy_metrics, results) -> dict[str, jax.Array]:
+    """Per-(S, R) scalars: the standard columns, the best individual's size and terms.
+
+    best / mean / std / n_invalid are computed here from the fitness (valid individuals
+    only, population std), best_so_far is the strategy state's; the strategy's other
+    scalar metrics are logged as ``strategy_<name>``.
+    """
+    clean = clean_fitness(fitness)
+    valid = jnp.isfinite(fitness)
+    n_valid = jnp.sum(valid, axis=-1)
+    safe = jnp.where(valid, fitness, 0.0)
+    mean = jnp.sum(safe, axis=-1) / jnp.maximum(n_valid, 1)
+    var = jnp.sum(jnp.where(valid, (safe - mean[..., None]) ** 2, 0.0), axis=-1)
+    own = {
+        "best": jnp.max(clean, axis=-1),
+        "mean": jnp.where(n_valid > 0, mean, jnp.nan),
+        "std": jnp.where(n_valid > 0, jnp.sqrt(var / jnp.maximum(n_valid, 1)), jnp.nan),
+        "best_so_far": states.best_fitness,
+        "n_invalid": jnp.sum(~valid, axis=-1),
+    }
+    metrics = {name: own[name].astype(jnp.float32) for name in STANDARD_METRICS}
+    metrics["n_invalid"] = own["n_invalid"].astype(jnp.int32)
+    best_index = jnp.argmax(clean, axis=-1)
+
+    def at_best(x):
+        return jnp.take_along_axis(x, best_index[..., None], axis=-1)[..., 0]
+
+    metrics["network_size"] = at_best(results.network_size).astype(jnp.float32)
+    for name, value in results.terms.items():
+        metrics[f"term_{name}"] = at_best(value).astype(jnp.float32)
+    for name, value in strategy_metrics.items():
+        if name not in STANDARD_METRICS and jnp.ndim(value) == 2:
+            metrics[f"strategy_{name}"] = jnp.asarray(value).astype(jnp.float32)
+    return metrics
+
+
+def build_chunk(task: Any, strategy: Any, mesh: Mesh, chunk: int) -> Callable:
+    """jitted ``run(states, task_params, seeds, g0, n) -> (states, metrics)``.
+
+    Runs generations ``g0 .. g0 + n - 1`` (``n <= chunk``) in one ``lax.while_loop``
+    whose trip count is a traced value, so XLA compiles the same loop whatever ``chunk``
+    is (a static trip count of 1 would be inlined and fused differently, changing the
+    last bit of some results) and the last, shorter chunk reuses the program. Metrics
+    come back as arrays (chunk, S, R); rows ``>= n`` are zeros for the caller to drop.
+    """
+
+    def build():
+        def run(states, task_params, seeds, g0, n):
+            seed_keys = jax.vmap(jax.random.key)(seeds)
+
+            def generation(states, g):
+                return _generation(
+                    task, strategy, mesh, states, task_params, seed_keys, g
+                )
+
+            shapes = jax.eval_shape(generation, states, g0)[1]
+            buffers = jax.tree_util.tree_map(
+                lambda s: jnp.zeros((chunk, *s.shape), s.dtype), shapes
+            )
+
+            def body(carry):
+                states, buffers, i = carry
+                states, metrics = generation(states, g0 + i)
+                buffers = jax.tree_util.tree_map(
+                    lambda b, m: jax.lax.dynamic_update_index_in_dim(b, m, i, 0),
+                    buffers,
+                    metrics,
+                )
+                return states, buffers, i + 1
+
+            states, buffers, _ = jax.lax.while_loop(
+                lambda carry: carry[2] < n, body, (states, buffers, jnp.int32(0))
+            )
+            return states, buffers
+
+        return jax.jit(run)
+
+    return _cached("chunk", task, strategy, (mesh.devices.size, chunk), build)
+
+
+def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None:
+    """Raise ValueError (one line) unless ``task.evaluate`` returns scalar results."""
+    genome = jax.ShapeDtypeStruct((genome_size,), dtype)
+    one = jax.tree_util.tree_map(
+        lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), params
+    )
+    out = jax.eval_shape(task.evaluate, jax.random.key(0), genome, one)
+    for name in out.terms:
+        if not (isinstance(name, str) and name.isidentifier()):
+            raise ValueError(
+                f"task {task.name!r}: fitness term name {name!r} must be an identifier "
+                "(letters, digits, _): it becomes a metrics.csv column"
+            )
+    shapes = {"fitness": out.fitness, "network_size": out.network_size}
+    shapes.update({f"terms[{k!r}]": v for k, v in out.terms.items()})
+    for name, value in shapes.items():
+        if value.shape != ():
+            raise ValueError(
+                f"task {task.name!r}: evaluate must return a scalar {name}, "
+                f"got shape {value.shape}"
+            )

@@ -1,0 +1,320 @@
+"""Run configuration: what a run directory's ``config.json`` records, and its resolution
+into the objects one compiled run needs (task, strategy, stacked params, seeds).
+
+Everything is validated here, before any file is written, so bad input fails with one
+``ValueError`` line and never touches an existing run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import jaxevo
+from jaxevo import tasks as task_registry
+from jaxevo.runner import params as P
+from jaxevo.tasks import Task
+from jaxevo.types import PyTree
+
+CONFIG_FORMAT = 1
+MAX_SEED = 2**31 - 1
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """The resolved, JSON-serialisable description of a run.
+
+    Attributes:
+        task: registered task name, or the path of a ``.py`` task file.
+        generations: total number of generations.
+        pop_size: individuals per population (static).
+        seeds: one seed per replication.
+        strategy: strategy name for ``jaxevo.strategies.make``.
+        strategy_options: static options for ``make``.
+        overrides: params key -> value (``--set``), applied to every sweep point.
+        sweep: params key -> values (``--sweep``); the points are their product.
+        chunk: generations per compiled chunk between host callbacks.
+        quick: whether the task's ``quick`` overrides apply.
+        devices: how many local devices shard the population (None = all).
+    """
+
+    task: str
+    generations: int
+    pop_size: int
+    seeds: tuple[int, ...]
+    strategy: str
+    strategy_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    sweep: Mapping[str, Sequence[Any]] = dataclasses.field(default_factory=dict)
+    chunk: int = 10
+    quick: bool = False
+    devices: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The config as a JSON object (with format and jaxevo version)."""
+        out = dataclasses.asdict(self)
+        out["seeds"] = list(self.seeds)
+        out["strategy_options"] = dict(self.strategy_options)
+        out["overrides"] = dict(self.overrides)
+        out["sweep"] = {k: list(v) for k, v in self.sweep.items()}
+        return {"format": CONFIG_FORMAT, "jaxevo_version": jaxevo.__version__, **out}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any], *, source: str = "config.json"):
+        """Rebuild a config written by ``to_json``; ValueError naming the problem."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{source} is not a JSON object")
+        fmt = data.get("format")
+        if fmt != CONFIG_FORMAT:
+            raise ValueError(
+                f"{source} has run format {fmt!r}; this jaxevo "
+                f"({jaxevo.__version__}) reads format {CONFIG_FORMAT}: use the jaxevo "
+                f"version that wrote it ({data.get('jaxevo_version', 'unknown')})"
+            )
+        names = {f.name for f in dataclasses.fields(cls)}
+        missing = names - set(data) - {"devices"}
+        if missing:
+            raise ValueError(f"{source} lacks {', '.join(sorted(missing))}")
+        kwargs = {k: data[k] for k in names if k in data}
+        kwargs["seeds"] = tuple(int(s) for s in kwargs["seeds"])
+        return cls(**kwargs)
+
+
+def make_config(
+    task: Task | str,
+    *,
+    generations: int | None = None,
+    pop_size: int | None = None,
+    seeds: int | Sequence[int] | None = None,
+    seed: int = 0,
+    strategy: str | None = None,
+    strategy_options: Mapping[str, Any] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    sweep: Mapping[str, Sequence[Any]] | None = None,
+    chunk: int | None = None,
+    quick: bool = False,
+    devices: int | None = None,
+) -> RunConfig:
+    """A config from user choices, the rest from the task's defaults.
+
+    Args:
+        task: a Task, a registered name or a path to a ``.py`` task file.
+        seeds: number of replications (seeds ``seed, seed+1, ...``) or explicit seeds.
+    """
+    task_obj = load_task(task) if not isinstance(task, Task) else task
+    defaults = task_obj.runner_defaults(quick)
+    generations = defaults["generations"] if generations is None else generations
+    pop_size = defaults["pop_size"] if pop_size is None else pop_size
+    seeds = defaults["seeds"] if seeds is None else seeds
+    _check_int("generations", generations, 1)
+    _check_int("pop", pop_size, 2)
+    _check_int("seed", seed, 0, MAX_SEED)
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        _check_int("seeds", seeds, 1)
+        if seed + seeds - 1 > MAX_SEED:
+            raise ValueError(f"seed + seeds must stay <= {MAX_SEED}")
+        seed_list = tuple(range(seed, seed + seeds))
+    else:
+        seed_list = tuple(seeds)
+        if not seed_list:
+            raise ValueError("seeds must name at least one seed")
+        for s in seed_list:
+            _check_int("seed", s, 0, MAX_SEED)
+        if len(set(seed_list)) != len(seed_list):
+            raise ValueError(f"seeds {list(seed_list)} repeat a value")
+    if chunk is None:
+        chunk = min(10, generations)
+    _check_int("chunk", chunk, 1)
+    if devices is not None:
+        _check_int("devices", devices, 1)
+    name = task if isinstance(task, str) else task_obj.name
+    if isinstance(task, str) and _is_path(task):
+        name = str(Path(task).resolve())
+    strategy = strategy or task_obj.strategy
+    task_options = task_obj.strategy_options if strategy == task_obj.strategy else {}
+    config = RunConfig(
+        task=name,
+        generations=int(generations),
+        pop_size=int(pop_size),
+        seeds=seed_list,
+        strategy=strategy,
+        strategy_options={**task_options, **(strategy_options or {})},
+        overrides=dict(overrides or {}),
+        sweep={k: list(v) for k, v in (sweep or {}).items()},
+        chunk=int(chunk),
+        quick=bool(quick),
+        devices=devices,
+    )
+    try:
+        json.dumps(config.to_json())
+    except (TypeError, ValueError) as err:
+        raise ValueError(
+            f"the run config must be JSON (numbers, strings, lists): {err}"
+        ) from None
+    return config
+
+
+def _is_path(text: str) -> bool:
+    return text.endswith(".py") or "/" in text
+
+
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < low or (high is not None and value > high):
+        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be {bound}, got {value}")
+
+
+def load_task(name_or_path: str) -> Task:
+    """A registered task name or a ``.py`` task file."""
+    return task_registry.resolve(name_or_path)
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Everything one compiled run needs, built from a RunConfig.
+
+    Attributes:
+        task: the task (quick overrides applied).
+        strategy: the strategy object.
+        task_params: task params stacked over sweep points, leading axis S.
+        strategy_params: strategy params stacked over sweep points, leading axis S.
+        points: the sweep points, key -> value, one dict per point.
+        seeds: int32 array (R,).
+        n_devices: devices sharding the population.
+    """
+
+    config: RunConfig
+    task: Task
+    strategy: Any
+    task_params: PyTree
+    strategy_params: PyTree
+    points: list[dict[str, Any]]
+    seeds: np.ndarray
+    n_devices: int
+
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_seeds(self) -> int:
+        return len(self.seeds)
+
+
+def make_strategy(config: RunConfig, task: Task) -> Any:
+    """Build the strategy for a task's genome (ValueError for unknown names/options)."""
+    from jaxevo import strategies
+
+    options = dict(config.strategy_options)
+    accepted = strategies.options(config.strategy)  # ValueError for unknown names
+    if task.genome_kind == "real":
+        if task.low is not None:
+            options.setdefault("low", task.low)
+        if task.high is not None:
+            options.setdefault("high", task.high)
+    elif "genome_kind" in accepted:
+        options.setdefault("genome_kind", task.genome_kind)
+    strategy = strategies.make(
+        config.strategy,
+        pop_size=config.pop_size,
+        genome_size=task.genome_size,
+        **options,
+    )
+    if strategy.genome_kind != task.genome_kind:
+        fits = (
+            [n for n in strategies.names() if n == "ga" or n.startswith("ga-")]
+            if task.genome_kind == "bits"
+            else ["openes", "cmaes", "ga", "..."]
+        )
+        raise ValueError(
+            f"strategy {config.strategy!r} evolves {strategy.genome_kind} genomes but "
+            f"task {task.name!r} has {task.genome_kind} genomes; use --strategy "
+            f"{' or '.join(fits)}"
+        )
+    return strategy
+
+
+def params_for_point(
+    task: Task,
+    strategy: Any,
+    config: RunConfig,
+    point: Mapping[str, Any],
+    extra: Mapping[str, Any] | None = None,
+) -> tuple[PyTree, PyTree]:
+    """Task and strategy params of one sweep point (defaults, task's strategy params,
+    ``--set`` overrides, the point's values, then ``extra``), validated."""
+    task_params = P.normalize(task.default_params())
+    strategy_params = P.normalize(strategy.default_params())
+    task_defaults = {f"strategy.{k}": v for k, v in task.strategy_params.items()}
+    if config.strategy == task.strategy:
+        task_params, strategy_params = P.apply(
+            task_params, strategy_params, task_defaults
+        )
+    for values in (config.overrides, point, extra or {}):
+        task_params, strategy_params = P.apply(task_params, strategy_params, values)
+    task.validate_params(task_params)
+    for method in ("check_params", "validate_params"):
+        validate = getattr(strategy, method, None)
+        if callable(validate):
+            validate(strategy_params)
+    return task_params, strategy_params
+
+
+def resolve(config: RunConfig, task: Task | None = None) -> Plan:
+    """Build the Plan of a config; every bad input raises ValueError (one line).
+
+    Args:
+        config: the run config.
+        task: the Task object when it is not in the registry nor in a file.
+    """
+    import jax
+
+    if task is None:
+        task = load_task(config.task)
+    elif task.name != config.task and not _is_path(config.task):
+        raise ValueError(f"task {task.name!r} does not match the run's {config.task!r}")
+    task_registry.check_task(task)
+    if config.quick:
+        task = task.quick_task()
+    strategy = make_strategy(config, task)
+    keys = list(config.sweep)
+    for key in keys:
+        if key in config.overrides:
+            raise ValueError(f"{key!r} is both set and swept; give it once")
+        if key in P.STATIC_KEYS or key.split(".")[-1] in ("pop_size", "generations"):
+            raise ValueError(P.static_message(key.split(".")[-1]))
+        if not config.sweep[key]:
+            raise ValueError(f"sweep of {key!r} has no values")
+    points = P.sweep_points(config.sweep)
+    per_point = [params_for_point(task, strategy, config, pt) for pt in points]
+    n_local = jax.local_device_count()
+    n_devices = n_local if config.devices is None else config.devices
+    if n_devices > n_local:
+        raise ValueError(
+            f"devices={n_devices} but only {n_local} local device(s) exist; "
+            f"use --devices 1..{n_local}"
+        )
+    if config.pop_size % n_devices:
+        lower = config.pop_size - config.pop_size % n_devices
+        raise ValueError(
+            f"pop {config.pop_size} is not divisible by the {n_devices} devices it is "
+            f"sharded over; use a multiple of {n_devices} (e.g. {max(lower, n_devices)} "
+            f"or {lower + n_devices}) or --devices 1"
+        )
+    return Plan(
+        config=config,
+        task=task,
+        strategy=strategy,
+        task_params=P.stack([tp for tp, _ in per_point]),
+        strategy_params=P.stack([sp for _, sp in per_point]),
+        points=points,
+        seeds=np.asarray(config.seeds, np.int32),
+        n_devices=n_devices,
+    )

@@ -1,0 +1,441 @@
+"""``evolve``: run a task's evolution as compiled chunks of generations with host
+callbacks between them (progress bar, metrics.csv, best genomes, checkpoint), and
+``resume`` a run directory bit-exactly.
+
+One call runs R replications (seeds) x S sweep points (values of task or strategy
+params) at once; see ``jaxevo.runner.compiled`` for the compiled part and
+``jaxevo.runner.rundir`` for the files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec
+
+import jaxevo
+from jaxevo import checkpoint
+from jaxevo.runner import compiled, rundir
+from jaxevo.runner.config import Plan, RunConfig, make_config, resolve
+from jaxevo.tasks import Task
+from jaxevo.types import PyTree
+
+# Config fields that may change on resume without changing any result.
+RESUMABLE_FIELDS = ("generations", "chunk", "devices")
+
+
+@dataclasses.dataclass
+class ChunkInfo:
+    """What a host callback receives after each chunk.
+
+    Attributes:
+        generation: generations finished so far (the next one to run).
+        total: the run's total generations.
+        metrics: this chunk's metrics, name -> array (n, S, R).
+        states: strategy states (S, R, ...) after the chunk (on device).
+        run_dir: the run directory, or None for an in-memory run.
+        elapsed_s: wall seconds since this process started the run.
+    """
+
+    generation: int
+    total: int
+    metrics: dict[str, np.ndarray]
+    states: PyTree
+    run_dir: Path | None
+    elapsed_s: float
+
+
+@dataclasses.dataclass
+class RunResult:
+    """A finished (or resumed-and-finished) run.
+
+    Attributes:
+        config: the run's config.
+        points: the sweep points (key -> value), index = sweep_point.
+        metrics: name -> array (G, S, R) over every generation.
+        best_genomes: (S, R, D) best genome so far per sweep point and replication.
+        best_fitness: (S, R) its fitness.
+        states: final strategy states (S, R, ...).
+        run_dir: the run directory, or None.
+        wall_s: wall seconds of this call.
+    """
+
+    config: RunConfig
+    points: list[dict[str, Any]]
+    metrics: dict[str, np.ndarray]
+    best_genomes: np.ndarray
+    best_fitness: np.ndarray
+    states: PyTree
+    run_dir: Path | None
+    wall_s: float
+
+
+def fingerprint(config: RunConfig) -> str:
+    """Hash of the config fields that determine results (checked on resume)."""
+    data = config.to_json()
+    for name in (*RESUMABLE_FIELDS, "jaxevo_version"):
+        data.pop(name, None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def evolve(
+    task: Task | str,
+    *,
+    out: str | Path | None = None,
+    progress: bool = False,
+    callbacks: Sequence[Callable[[ChunkInfo], None]] = (),
+    checkpoint_every: int = 1,
+    **config: Any,
+) -> RunResult:
+    """Evolve ``task`` (a Task, registered name or .py path); see ``make_config``.
+
+    Args:
+        task: what to evolve.
+        out: run directory to create (must not hold anything), or None for in-memory.
+        progress: show a tqdm progress bar on stderr.
+        callbacks: called with a ChunkInfo after every chunk.
+        checkpoint_every: write a checkpoint every this many chunks (and at the end).
+        **config: ``make_config`` keywords: generations, pop_size, seeds, seed,
+            strategy, strategy_options, overrides, sweep, chunk, quick, devices.
+    Returns:
+        the RunResult.
+    """
+    run_config = make_config(task, **config)
+    return run(
+        run_config,
+        out=out,
+        task=task if isinstance(task, Task) else None,
+        progress=progress,
+        callbacks=callbacks,
+        checkpoint_every=checkpoint_every,
+    )
+
+
+def run(
+    config: RunConfig,
+    *,
+    out: str | Path | None = None,
+    task: Task | None = None,
+    progress: bool = False,
+    callbacks: Sequence[Callable[[ChunkInfo], None]] = (),
+    checkpoint_every: int = 1,
+) -> RunResult:
+    """Run a RunConfig from generation 0 (into a new ``out`` directory if given)."""
+    plan = resolve(config, task)
+    _check_task_outputs(plan)
+    if out is None:
+        return _loop(plan, None, None, progress, callbacks, checkpoint_every)
+    run_dir = rundir.prepare_new(out)
+    with rundir.locked(run_dir):
+        rundir.write_json(run_dir / rundir.CONFIG, config.to_json())
+        return _loop(plan, run_dir, None, progress, callbacks, checkpoint_every)
+
+
+def load_config(run_dir: str | Path) -> RunConfig:
+    """The RunConfig recorded in a run directory (ValueError if missing / corrupt)."""
+    path = rundir.existing(run_dir)
+    data = rundir.read_json(path / rundir.CONFIG)
+    try:
+        return RunConfig.from_json(data, source=str(path / rundir.CONFIG))
+    except TypeError as err:
+        raise ValueError(f"{path / rundir.CONFIG} is corrupt ({err})") from err
+
+
+def resume(
+    run_dir: str | Path,
+    *,
+    generations: int | None = None,
+    chunk: int | None = None,
+    devices: int | None = None,
+    task: Task | None = None,
+    progress: bool = False,
+    callbacks: Sequence[Callable[[ChunkInfo], None]] = (),
+    checkpoint_every: int = 1,
+    warn: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Continue a run directory from its last good checkpoint, bit-exactly.
+
+    Args:
+        run_dir: the run directory.
+        generations: a new total (>= generations done) to extend a run.
+        chunk, devices: may change without changing results.
+        task: the Task object when the run's task is neither registered nor a file.
+        warn: receives one line when ``latest`` is corrupt and ``previous`` is used.
+    """
+    path = rundir.existing(run_dir)
+    config = load_config(path)
+    changes = {"generations": generations, "chunk": chunk, "devices": devices}
+    config = dataclasses.replace(
+        config, **{k: v for k, v in changes.items() if v is not None}
+    )
+    new_config = make_config(
+        task if task is not None else config.task,
+        **{
+            f.name: getattr(config, f.name)
+            for f in dataclasses.fields(config)
+            if f.name != "task"
+        },
+    )
+    config = dataclasses.replace(new_config, task=config.task)
+    plan = resolve(config, task)
+    _check_task_outputs(plan)
+    with rundir.locked(path):
+        start = _restore(plan, path, warn)
+        done = start[0]
+        if config.generations < done:
+            raise ValueError(
+                f"the run already has {done} generations; --generations must be >= {done}"
+            )
+        rundir.write_json(path / rundir.CONFIG, config.to_json())
+        return _loop(plan, path, start, progress, callbacks, checkpoint_every)
+
+
+def _check_task_outputs(plan: Plan) -> None:
+    dtype = np.uint8 if plan.task.genome_kind == "bits" else np.float32
+    compiled.check_evaluate(plan.task, plan.task.genome_size, dtype, plan.task_params)
+
+
+def _init_states(plan: Plan, mesh) -> PyTree:
+    init = compiled.build_init(plan.task, plan.strategy, mesh)
+    return init(plan.strategy_params, plan.seeds)
+
+
+def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]:
+    """(generation, states, metrics history, elapsed) from the last good checkpoint."""
+    ckpt_dir = run_dir / rundir.CHECKPOINTS
+    if ckpt_dir.is_dir():
+        checkpoint.remove_stale_tmp(ckpt_dir)
+    names = [checkpoint.LATEST, checkpoint.PREVIOUS]
+    if not ckpt_dir.is_dir() or not any((ckpt_dir / n).exists() for n in names):
+        return 0, None, {}, 0.0  # killed before its first checkpoint: start again
+    mesh = compiled.make_mesh(plan.n_devices)
+    template = jax.eval_shape(lambda: _init_states(plan, mesh))
+    ckpt = checkpoint.load_latest(
+        ckpt_dir, template, warn=warn or (lambda m: warnings.warn(m, stacklevel=3))
+    )
+    if ckpt.meta.get("fingerprint") != fingerprint(plan.config):
+        raise checkpoint.CheckpointError(
+            f"{ckpt.path} was written by a different run config than "
+            f"{run_dir / rundir.CONFIG}; restore the original config.json"
+        )
+    return int(ckpt.meta["generation"]), ckpt.state, ckpt.arrays, ckpt.meta["elapsed_s"]
+
+
+def _loop(
+    plan: Plan,
+    run_dir: Path | None,
+    start: tuple[int, PyTree, dict, float] | None,
+    progress: bool,
+    callbacks: Sequence[Callable[[ChunkInfo], None]],
+    checkpoint_every: int,
+) -> RunResult:
+    config = plan.config
+    t_start = time.perf_counter()
+    mesh = compiled.make_mesh(plan.n_devices)
+    replicated = NamedSharding(mesh, PartitionSpec())
+    task_params = jax.device_put(plan.task_params, replicated)
+    seeds = jax.device_put(plan.seeds, replicated)
+    generation, states, history, elapsed_before = start or (0, None, {}, 0.0)
+    if states is None:
+        states = _init_states(plan, mesh)
+    else:
+        states = jax.device_put(states, replicated)
+    run_chunk = compiled.build_chunk(plan.task, plan.strategy, mesh, config.chunk)
+    names = _metric_names(plan, states, task_params, seeds, run_chunk)
+    history = {n: [np.asarray(history[n])] for n in names if n in history}
+    if history and set(history) != set(names):
+        raise checkpoint.CheckpointError(
+            f"checkpoint metrics {sorted(history)} differ from the run's {names}"
+        )
+    history = history or {n: [] for n in names}
+    if run_dir is not None:
+        rundir.rewrite_metrics(
+            run_dir / rundir.METRICS, names, _joined(history, names, plan)
+        )
+    bar = _progress_bar(progress, config.generations, generation, config.task)
+    chunks_done = 0
+    try:
+        while generation < config.generations:
+            n = min(config.chunk, config.generations - generation)
+            states, chunk_metrics = run_chunk(
+                states, task_params, seeds, np.int32(generation), np.int32(n)
+            )
+            chunk_metrics = {
+                k: np.asarray(v)[:n] for k, v in jax.device_get(chunk_metrics).items()
+            }
+            first, generation = generation, generation + n
+            chunks_done += 1
+            for name in names:
+                history[name].append(chunk_metrics[name])
+            elapsed = elapsed_before + time.perf_counter() - t_start
+            if run_dir is not None:
+                rundir.append_metrics(
+                    run_dir / rundir.METRICS,
+                    rundir.format_rows(chunk_metrics, names, first),
+                )
+                final = generation >= config.generations
+                if final or chunks_done % checkpoint_every == 0:
+                    _save(run_dir, plan, states, history, names, generation, elapsed)
+            _update_bar(bar, n, chunk_metrics)
+            info = ChunkInfo(
+                generation, config.generations, chunk_metrics, states, run_dir, elapsed
+            )
+            for callback in callbacks:
+                callback(info)
+    finally:
+        if bar is not None:
+            bar.close()
+    metrics = _joined(history, names, plan)
+    best_genomes, best_fitness = _best(states)
+    wall = time.perf_counter() - t_start
+    if run_dir is not None:
+        summary = make_summary(plan, metrics, best_fitness, elapsed_before + wall)
+        rundir.write_json(run_dir / rundir.SUMMARY, summary)
+        _plot(run_dir, plan, metrics)
+    return RunResult(
+        config=config,
+        points=plan.points,
+        metrics=metrics,
+        best_genomes=best_genomes,
+        best_fitness=best_fitness,
+        states=states,
+        run_dir=run_dir,
+        wall_s=wall,
+    )
+
+
+def _metric_names(plan, states, task_params, seeds, run_chunk) -> list[str]:
+    shapes = jax.eval_shape(
+        run_chunk, states, task_params, seeds, np.int32(0), np.int32(1)
+    )
+    found = list(shapes[1])
+    order = [*compiled.STANDARD_METRICS, "network_size"]
+    terms = sorted(n for n in found if n.startswith("term_"))
+    extra = sorted(n for n in found if n.startswith("strategy_"))
+    return order + terms + extra
+
+
+def _joined(history: Mapping[str, list], names: Sequence[str], plan: Plan) -> dict:
+    shape = (0, plan.n_points, plan.n_seeds)
+    out = {}
+    for name in names:
+        parts = history.get(name) or []
+        out[name] = np.concatenate(parts) if parts else np.zeros(shape, np.float32)
+    return out
+
+
+def _best(states: PyTree) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(jax.device_get(states.best_genome)), np.asarray(
+        jax.device_get(states.best_fitness)
+    )
+
+
+def _save(run_dir, plan, states, history, names, generation, elapsed) -> None:
+    genomes, fitness = _best(states)
+    rundir.write_best(run_dir / rundir.BEST, genomes, fitness, plan.seeds)
+    meta = {
+        "generation": int(generation),
+        "elapsed_s": float(elapsed),
+        "fingerprint": fingerprint(plan.config),
+        "jaxevo_version": jaxevo.__version__,
+    }
+    checkpoint.save_rotating(
+        run_dir / rundir.CHECKPOINTS,
+        jax.device_get(states),
+        _joined(history, names, plan),
+        meta,
+    )
+
+
+def _progress_bar(enabled: bool, total: int, initial: int, name: str):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="gen",
+        desc=Path(name).stem,
+        file=sys.stderr,
+        dynamic_ncols=True,
+    )
+
+
+def _update_bar(bar, n: int, metrics: Mapping[str, np.ndarray]) -> None:
+    if bar is None:
+        return
+    with np.errstate(all="ignore"):
+        best = float(np.nanmax(metrics["best_so_far"][-1]))
+        mean = float(np.nanmean(metrics["mean"][-1]))
+    bar.set_postfix(best=f"{best:.4g}", mean=f"{mean:.4g}", refresh=False)
+    bar.update(n)
+
+
+def make_summary(
+    plan: Plan,
+    metrics: Mapping[str, np.ndarray],
+    best_fitness: np.ndarray,
+    wall_s: float,
+) -> dict[str, Any]:
+    """summary.json: per sweep point the final best-so-far across replications."""
+    done = len(metrics["best"])
+    points = []
+    for s, values in enumerate(plan.points):
+        final = np.asarray(best_fitness[s], np.float64)
+        finite = final[np.isfinite(final)]
+        stats = {
+            "mean": float(finite.mean()) if finite.size else None,
+            "std": float(finite.std()) if finite.size else None,
+            "min": float(finite.min()) if finite.size else None,
+            "max": float(finite.max()) if finite.size else None,
+        }
+        points.append(
+            {
+                "sweep_point": s,
+                "values": values,
+                "best_so_far": stats,
+                "per_replication": [
+                    float(x) if np.isfinite(x) else None for x in final
+                ],
+                "best_replication": int(
+                    np.argmax(np.where(np.isfinite(final), final, -np.inf))
+                ),
+            }
+        )
+    return {
+        "task": plan.config.task,
+        "strategy": plan.config.strategy,
+        "generations_done": done,
+        "generations": plan.config.generations,
+        "pop_size": plan.config.pop_size,
+        "seeds": list(plan.config.seeds),
+        "devices": plan.n_devices,
+        "device_kind": jax.local_devices()[0].device_kind,
+        "wall_s": round(wall_s, 3),
+        "jaxevo_version": jaxevo.__version__,
+        "points": points,
+    }
+
+
+def _plot(run_dir: Path, plan: Plan, metrics: Mapping[str, np.ndarray]) -> None:
+    from jaxevo.plot.curves import plot_fitness
+
+    (run_dir / rundir.PLOTS).mkdir(exist_ok=True)
+    labels = [
+        ", ".join(f"{k}={v}" for k, v in point.items()) or "run"
+        for point in plan.points
+    ]
+    plot_fitness(
+        metrics, run_dir / rundir.PLOTS / "fitness.png", labels, plan.config.task
+    )

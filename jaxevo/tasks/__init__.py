@@ -1,0 +1,21 @@
+"""Tasks: the ``Task`` contract and the registry of experiments.
+
+Paper tasks live in the top-level ``tasks`` package and register themselves on import;
+``get(name)`` / ``names()`` import it on first use. See ``jaxevo.tasks.base`` for the
+contract a task implements.
+"""
+
+from jaxevo.tasks.base import EvalResult, Task, check_task
+from jaxevo.tasks.registry import get, load_task_file, names, register, resolve, tasks
+
+__all__ = [
+    "EvalResult",
+    "Task",
+    "check_task",
+    "get",
+    "load_task_file",
+    "names",
+    "register",
+    "resolve",
+    "tasks",
+]

@@ -1,0 +1,180 @@
+"""Tiny toy tasks for tests, the runner and the CLI (no paper behind them).
+
+``toy-reach``: a point in the plane driven by an inline 4-4-2 tanh network for
+``n_steps`` steps from a random start; fitness = -mean distance to a target minus an
+effort cost, both logged as named terms. ``toy-bits``: a weighted OneMax on a bit genome
+(fitness = sum_i w_i b_i), to exercise bit strings and GAs. Both run in milliseconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from jaxevo.tasks import EvalResult, Task, register
+
+N_IN, N_HIDDEN, N_OUT = 4, 4, 2
+_SHAPES = ((N_IN, N_HIDDEN), (N_HIDDEN,), (N_HIDDEN, N_OUT), (N_OUT,))
+
+
+@struct.dataclass
+class ReachEnv:
+    """The toy world: where the target is, how fast the point moves, where it starts."""
+
+    target: jax.Array  # (2,) target position
+    speed: jax.Array  # distance per step at full output
+    start_range: jax.Array  # start drawn uniformly in [-start_range, start_range]^2
+
+
+@struct.dataclass
+class ReachParams:
+    """Sweepable numbers of toy-reach (``env.*`` and ``task.*`` keys)."""
+
+    env: ReachEnv
+    effort_weight: jax.Array  # cost per unit of mean squared output
+    active_threshold: jax.Array  # |w| above this counts as an active connection
+
+
+def _unpack(genome: jax.Array) -> list[jax.Array]:
+    parts, offset = [], 0
+    for shape in _SHAPES:
+        n = math.prod(shape)
+        parts.append(genome[offset : offset + n].reshape(shape))
+        offset += n
+    return parts
+
+
+@dataclasses.dataclass(frozen=True)
+class ToyReach(Task):
+    """Drive a point to a target with a tiny tanh network."""
+
+    n_steps: int = 20
+
+    name = "toy-reach"
+    description = "toy: a 4-4-2 tanh net drives a point to a target (tests, demos)"
+    genome_kind = "real"
+    low = -3.0
+    high = 3.0
+    strategy = "snes"
+    generations = 60
+    pop_size = 32
+    seeds = 2
+    quick = {"generations": 20, "pop_size": 16}
+
+    @property
+    def genome_size(self) -> int:
+        return sum(math.prod(s) for s in _SHAPES)
+
+    def default_params(self) -> ReachParams:
+        return ReachParams(
+            env=ReachEnv(
+                target=jnp.array([0.6, -0.4], jnp.float32),
+                speed=jnp.float32(0.15),
+                start_range=jnp.float32(1.0),
+            ),
+            effort_weight=jnp.float32(0.05),
+            active_threshold=jnp.float32(0.1),
+        )
+
+    def validate_params(self, params: ReachParams) -> None:
+        env = params.env
+        if not float(env.speed) > 0:
+            raise ValueError(f"env.speed must be > 0, got {float(env.speed)}")
+        if float(env.start_range) < 0:
+            raise ValueError(
+                f"env.start_range must be >= 0, got {float(env.start_range)}"
+            )
+
+    def _episode(self, key, genome, params):
+        w1, b1, w2, b2 = _unpack(genome.astype(jnp.float32))
+        start = jax.random.uniform(key, (2,), jnp.float32, -1.0, 1.0)
+        env = params.env
+        start = start * env.start_range
+
+        def step(pos, _):
+            obs = jnp.concatenate([pos, env.target - pos])
+            hidden = jnp.tanh(obs @ w1 + b1)
+            out = jnp.tanh(hidden @ w2 + b2)
+            new_pos = pos + env.speed * out
+            dist = jnp.linalg.norm(env.target - new_pos)
+            heading = jnp.arctan2(out[1], out[0])
+            record = {
+                "pose": jnp.concatenate([new_pos, heading[None]]),
+                "sensors": obs,
+                "activations": jnp.concatenate([hidden, out]),
+                "distance": dist,
+            }
+            return new_pos, record
+
+        _, records = jax.lax.scan(step, start, None, length=self.n_steps)
+        return records, (w1, w2)
+
+    def evaluate(self, key, genome, params) -> EvalResult:
+        records, (w1, w2) = self._episode(key, genome, params)
+        out = records["activations"][:, N_HIDDEN:]
+        terms = {
+            "distance": -jnp.mean(records["distance"]),
+            "effort": -params.effort_weight * jnp.mean(jnp.sum(out**2, axis=-1)),
+        }
+        active = jnp.sum(jnp.abs(w1) > params.active_threshold) + jnp.sum(
+            jnp.abs(w2) > params.active_threshold
+        )
+        return EvalResult(
+            fitness=terms["distance"] + terms["effort"],
+            terms=terms,
+            network_size=active.astype(jnp.float32),
+        )
+
+    def rollout(self, key, genome, params) -> dict[str, jax.Array]:
+        records, _ = self._episode(key, genome, params)
+        return records
+
+
+@struct.dataclass
+class BitsParams:
+    """Sweepable numbers of toy-bits."""
+
+    weight: jax.Array  # (n_bits,) value of each bit set
+
+
+@dataclasses.dataclass(frozen=True)
+class ToyBits(Task):
+    """Weighted OneMax on a bit string."""
+
+    n_bits: int = 32
+
+    name = "toy-bits"
+    description = "toy: weighted OneMax on a bit genome (tests the bit/GA path)"
+    genome_kind = "bits"
+    low = None
+    high = None
+    strategy = "ga"
+    generations = 40
+    pop_size = 32
+    quick = {"generations": 15}
+
+    @property
+    def genome_size(self) -> int:
+        return self.n_bits
+
+    def default_params(self) -> BitsParams:
+        return BitsParams(weight=jnp.ones((self.n_bits,), jnp.float32))
+
+    def evaluate(self, key, genome, params) -> EvalResult:
+        bits = genome.astype(jnp.float32)
+        ones = jnp.sum(bits * params.weight)
+        return EvalResult(
+            fitness=ones, terms={"ones": ones}, network_size=jnp.sum(bits)
+        )
+
+    def rollout(self, key, genome, params) -> dict[str, jax.Array]:
+        bits = genome.astype(jnp.float32)
+        return {"bits": bits, "cumulative": jnp.cumsum(bits * params.weight)}
+
+
+TOY_REACH = register(ToyReach())
+TOY_BITS = register(ToyBits())
