@@ -1,0 +1,52 @@
+"""Locomotion fitness terms of the organism experiments (maximised).
+
+Paper: papers/snn-cpg-organisms.txt, section 3.1.4, Algorithms 3.2 (FitnessDistance: the
+path length of the organism's position in the plane, summed step by step) and 3.3
+(FitnessStraightOn: ``10 * (x_end - x_start)`` if positive, else 0). EXPERIMENTS.md D3.
+
+Both take a trajectory of centre-of-mass positions ``com_xy`` of shape (T + 1, 2) (the
+position at reset followed by one per control frame) and work under ``vmap``. A
+non-finite trajectory gives a non-finite fitness, which jaxevo ranks as the worst
+(``jaxevo.types``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+
+def _check(com_xy: jax.Array) -> None:
+    if com_xy.ndim != 2 or com_xy.shape[-1] != 2 or com_xy.shape[0] < 2:
+        raise ValueError(
+            f"com_xy must have shape (T + 1, 2) with T >= 1, got {com_xy.shape}."
+        )
+
+
+def straight_on(com_xy: jax.Array) -> jax.Array:
+    """STRAIGHTON: ``10 * max(0, x_end - x_start)`` (NaN if the trajectory is NaN)."""
+    _check(com_xy)
+    dx = com_xy[-1, 0] - com_xy[0, 0]
+    return jnp.where(jnp.isnan(dx), jnp.nan, 10.0 * jnp.maximum(dx, 0.0))
+
+
+def distance(com_xy: jax.Array) -> jax.Array:
+    """DISTANCE: path length of the centre of mass in the plane, sum of step lengths."""
+    _check(com_xy)
+    steps = jnp.diff(com_xy, axis=0)
+    return jnp.sum(jnp.sqrt(jnp.sum(steps * steps, axis=-1)))
+
+
+FITNESS: dict[str, Callable[[jax.Array], jax.Array]] = {
+    "STRAIGHTON": straight_on,
+    "DISTANCE": distance,
+}
+
+
+def get_fitness(name: str) -> Callable[[jax.Array], jax.Array]:
+    """The fitness function called ``name`` (one of ``FITNESS``)."""
+    if name not in FITNESS:
+        raise ValueError(f"unknown fitness {name!r}; choose from {sorted(FITNESS)}.")
+    return FITNESS[name]
