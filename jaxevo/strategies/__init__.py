@@ -181,3 +181,5 @@ __all__ = [
     "options",
     "register",
 ]
+
+from jaxevo.strategies import structure  # noqa: E402, F401  (registers "ens3", "eant")

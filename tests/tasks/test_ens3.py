@@ -1,0 +1,101 @@
+"""ENS3 tasks (paper 000 A1-A3): fitness terms against a NumPy reference, module
+expansion from an A1 run directory, frozen fusion modules, tiny runs."""
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from jaxevo.genome import link_mask, vector_to_graph
+from jaxevo.runner import evolve
+from tasks.ens3 import (
+    ENS3_FUSION,
+    ENS3_OBSTACLE_AVOIDANCE,
+    ENS3_PHOTOTAXIS,
+    N_IR,
+    Ens3Fusion,
+    Ens3Phototaxis,
+    builtin_avoider,
+    load_genome,
+)
+
+TINY = dict(n_steps=30, n_trials=1)
+
+
+def test_a1_fitness_matches_reference_and_stops_at_bump():
+    task = dataclasses.replace(ENS3_OBSTACLE_AVOIDANCE, n_steps=120, n_trials=1)
+    params = task.default_params().replace(level=np.int32(1))
+    genome = builtin_avoider(task.spec)
+    rec = jax.jit(task.rollout)(jax.random.key(0), genome, params)
+    out = np.asarray(rec["motor"], np.float64)
+    alive = np.asarray(rec["alive"])
+    m = np.maximum(out, 0.0)
+    ref = np.sum(alive * ((m[:, 0] + m[:, 1]) - np.abs(m[:, 0] - m[:, 1])))
+    assert abs(float(np.sum(rec["reward"])) - ref) < 1e-3
+    # alive never comes back after a bump
+    assert np.all(np.diff(alive.astype(int)) <= 0)
+    # the hand-made avoider moves: more speed than a motionless net
+    assert ref > 10.0
+    fit = jax.jit(task.evaluate)(jax.random.key(0), genome, params)
+    assert abs(float(fit.fitness) - ref) < 1e-3
+
+
+def test_phototaxis_seeded_from_a1_run_dir(tmp_path):
+    a1 = dataclasses.replace(ENS3_OBSTACLE_AVOIDANCE, **TINY)
+    res = evolve(a1, generations=2, pop_size=8, seeds=1, chunk=2, out=tmp_path / "a1")
+    assert np.all(np.isfinite(res.best_fitness))
+    a2 = Ens3Phototaxis(seed_from=str(tmp_path / "a1"), **TINY)
+    seed = a2.seed_genome()
+    best = load_genome(str(tmp_path / "a1"))
+    g1 = vector_to_graph(a1.spec, best)
+    g2 = vector_to_graph(a2.spec, seed)
+    # the A1 net is copied; the new light inputs start unconnected
+    l1, l2 = np.asarray(link_mask(g1)), np.asarray(link_mask(g2))
+    assert l2.sum() == l1.sum()
+    assert not l2[:, N_IR : N_IR + 6].any()
+    res = evolve(a2, generations=2, pop_size=8, seeds=1, chunk=2)
+    assert np.all(np.isfinite(res.best_fitness))
+    assert a2.strategy_options["start"] == "seed"
+
+
+def test_fusion_keeps_frozen_modules_and_couples_only():
+    task = dataclasses.replace(ENS3_FUSION, **TINY)
+    seed = task.seed_genome()
+    g0 = vector_to_graph(task.spec, seed)
+    res = evolve(task, generations=2, pop_size=8, seeds=1, chunk=2)
+    best = vector_to_graph(task.spec, res.best_genomes[0, 0])
+    l0, lb = np.asarray(link_mask(g0)), np.asarray(link_mask(best))
+    assert np.all(lb[l0])  # frozen module links survive
+    assert np.array_equal(np.asarray(best.weight)[l0], np.asarray(g0.weight)[l0])
+    module = task.module_of()
+    new = lb & ~l0
+    assert np.all(module[np.nonzero(new)[0]] != module[np.nonzero(new)[1]])
+    assert int(np.asarray(best.node_mask).sum()) == int(np.asarray(g0.node_mask).sum())
+
+
+def test_registered_defaults():
+    assert ENS3_PHOTOTAXIS.strategy_options["start"] == "seed"
+    assert isinstance(ENS3_FUSION, Ens3Fusion)
+    assert ENS3_OBSTACLE_AVOIDANCE.max_fitness == 2.0 * ENS3_OBSTACLE_AVOIDANCE.n_steps
+    a2 = Ens3Phototaxis(seed_from="", **TINY)
+    assert "start" not in a2.strategy_options
+
+
+def test_network_drawing_and_size_plot(tmp_path):
+    import pytest
+
+    from jaxevo.plot.network import draw_network, plot_network_size
+
+    task = ENS3_OBSTACLE_AVOIDANCE
+    path = tmp_path / "net.png"
+    draw_network(task.spec, builtin_avoider(task.spec), path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    metrics = {
+        "best": np.ones((5, 1, 2)),
+        "strategy_best_hidden": np.zeros((5, 1, 2)),
+        "strategy_best_links": np.full((5, 1, 2), 3.0),
+    }
+    plot_network_size(metrics, tmp_path / "size.png", cost_start=2)
+    assert (tmp_path / "size.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="strategy_best_hidden"):
+        plot_network_size({"best": metrics["best"]}, tmp_path / "x.png")
