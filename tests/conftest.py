@@ -1,5 +1,16 @@
-"""Test-wide settings: CPU only, float32 as in production, small sizes."""
+"""Test-wide settings: CPU only, float32 as in production, small sizes.
+
+XLA compilation dominates the suite's time on 2 cores, so compiled programs are shared
+through JAX's persistent cache between the pytest-xdist workers and the subprocesses that
+the CLI and resume tests start (environment variables, so subprocesses inherit them).
+"""
 
 import os
+import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR",
+    os.path.join(tempfile.gettempdir(), f"jaxevo-test-xla-cache-{os.getuid()}"),
+)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
