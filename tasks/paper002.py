@@ -67,9 +67,8 @@ task field or an ``env`` param, so ``--set`` / ``dataclasses.replace`` change th
   the bulb (``env.light_xy``) stands 1 cm behind the left wall, so the rear light
   sensors face it from every point of the line, the wall included.
 
-``--quick`` (about a minute on 2 CPU cores): RL pop 24, 15 generations, 2 seeds,
-1 epoch of 6 trials x 100 steps; light switch pop 20, 10 generations, 2 seeds, trials
-of 250 steps.
+``--quick`` (about a minute on 2 CPU cores): RL pop 32, 30 generations, 2 seeds,
+1 epoch of 6 trials x 100 steps; light switch pop 32, 20 generations, 2 seeds.
 
 Post-evolution tests (section 4.2, figures 14-15): ``c3_tests(run_dirs)`` or
 ``python -m tasks._paper002_c3 RUN_DIR [RUN_DIR ...]``; fitness curves of a run:
@@ -409,7 +408,7 @@ class RLTask(Paper002Task):
     family = "rl"
     n_motors = 1
     quick = MappingProxyType(
-        {"generations": 15, "pop_size": 24, "seeds": 2, "n_epochs": 1, "n_steps": 100}
+        {"generations": 30, "pop_size": 32, "seeds": 2, "n_epochs": 1, "n_steps": 100}
     )
 
     def __post_init__(self):
@@ -635,9 +634,7 @@ class LightSwitchTask(Paper002Task):
 
     family = "lightswitch"
     n_motors = 2
-    quick = MappingProxyType(
-        {"generations": 10, "pop_size": 20, "seeds": 2, "n_steps": 250}
-    )
+    quick = MappingProxyType({"generations": 20, "pop_size": 32, "seeds": 2})
 
     def __post_init__(self):
         super().__post_init__()

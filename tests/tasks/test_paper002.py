@@ -92,9 +92,9 @@ def ls_run(key, sched, params):
     return LS.score(recs), {k: np.asarray(v) for k, v in LS.flatten(recs).items()}
 
 
-# Learning-test sizes (the --quick sizes); the runner tests reuse them.
-RL_LEARN = P.RL_CTRNN.quick_task()
-LS_LEARN = P.LIGHTSWITCH_CTRNN.quick_task()
+# Learning-test sizes; the CTRNN runner tests reuse them.
+RL_LEARN = dataclasses.replace(P.RL_CTRNN, n_epochs=1, n_steps=100)
+LS_LEARN = dataclasses.replace(P.LIGHTSWITCH_CTRNN, n_steps=250)
 # Seeds that learn within the CI budget (population mean of the last generation, see
 # the learning tests); a run's compiled chunk depends on the number of seeds only.
 RUN = {"pop_size": 24, "chunk": 2}
@@ -229,6 +229,19 @@ def test_env_params_are_set_from_keys_and_validated():
     bad, _ = apply(P.RL_PNN.default_params(), strategy, {"env.first_side": "2"})
     with pytest.raises(ValueError, match="first_side"):
         P.RL_PNN.validate_params(bad)
+
+
+def test_motor_mappings_and_noise_modes():
+    out = jnp.float32([0.6])
+    np.testing.assert_allclose(P.RLTask()._wheels(out), [0.2, 0.2], rtol=1e-6)
+    np.testing.assert_array_equal(P.RLTask(motor="binary")._wheels(out), [1.0, 1.0])
+    both = jnp.float32([0.25, 1.0])
+    np.testing.assert_allclose(P.LightSwitchTask()._wheels(both), [-0.5, 1.0])
+    env = P.RL_CTRNN.default_params().env
+    x, xi = jnp.float32([0.0, 0.5, 1.0]), jnp.float32([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(P.RLTask()._noisy(x, xi, env), [0.05, 0.45, 1.0])
+    relative = P.RLTask(noise_mode="relative")._noisy(x, xi, env)
+    np.testing.assert_allclose(relative, [0.0, 0.475, 1.0], rtol=1e-6)
 
 
 # ------------------------------------------------------------------ RL task
@@ -418,7 +431,7 @@ def test_pnn_tasks_run_two_generations_through_the_runner(name):
 
 
 def test_rl_ctrnn_runs_and_learns_beyond_random_controllers(tmp_path):
-    """Learning: 1024 random quick-size CTRNN genomes have mean fitness 0.0025 (sd
+    """Learning: 1024 random learning-size CTRNN genomes have mean fitness 0.0025 (sd
     0.025), so a random population of 24 has mean 0.0025 +- 0.005; evolved ~0.06."""
     seeds = SEEDS["rl"]
     first = evolve(RL_LEARN, generations=2, seeds=seeds, out=tmp_path / "run", **RUN)
@@ -434,7 +447,7 @@ def test_rl_ctrnn_runs_and_learns_beyond_random_controllers(tmp_path):
 
 
 def test_lightswitch_ctrnn_runs_learns_and_passes_the_c3_tests(tmp_path):
-    """Learning: 1024 random quick-size CTRNN genomes have mean fitness 0.0007 (sd
+    """Learning: 1024 random learning-size CTRNN genomes have mean fitness 0.0007 (sd
     0.008), so a random population of 24 has mean 0.0007 +- 0.0016; evolved ~0.03.
     C3: every replication is scored in every condition and drawn."""
     seeds = SEEDS["lightswitch"]
