@@ -118,6 +118,20 @@ def _params_from_constants(consts, sigma_init, cls):
     return cls(sigma_init=f(sigma_init), **{k: f(v) for k, v in consts.items()})
 
 
+def cma_param_ranges(pop_size: int) -> dict[str, tuple[float, float]]:
+    """Valid ranges of the CMA-ES params (shared by full and separable CMA-ES)."""
+    return {
+        "sigma_init": (1e-30, float("inf")),
+        "mu_eff": (1.0, float(pop_size)),
+        "c_mean": (0.0, 1.0),
+        "c_sigma": (0.0, 1.0),
+        "d_sigma": (1e-30, float("inf")),
+        "c_c": (0.0, 1.0),
+        "c_1": (0.0, 1.0),
+        "c_mu": (0.0, 1.0),
+    }
+
+
 @dataclasses.dataclass(frozen=True)
 class CMAES(Strategy):
     """Full-covariance CMA-ES. Options: ``active`` weights, ``lazy_eigen``."""
@@ -132,16 +146,7 @@ class CMAES(Strategy):
         return _params_from_constants(consts, 1.0, CMAESParams)
 
     def _param_ranges(self):
-        return {
-            "sigma_init": (1e-30, float("inf")),
-            "mu_eff": (1.0, float(self.pop_size)),
-            "c_mean": (0.0, 1.0),
-            "c_sigma": (0.0, 1.0),
-            "d_sigma": (1e-30, float("inf")),
-            "c_c": (0.0, 1.0),
-            "c_1": (0.0, 1.0),
-            "c_mu": (0.0, 1.0),
-        }
+        return cma_param_ranges(self.pop_size)
 
     def _init(self, key, params, init_genome, init_population):
         d = self.genome_size

@@ -21,6 +21,7 @@ from jaxevo.strategies.base import Strategy, StrategyState
 from jaxevo.strategies.cma_es import (
     _params_from_constants,
     cma_default_constants,
+    cma_param_ranges,
     expected_norm,
     rank_weights,
 )
@@ -63,16 +64,7 @@ class SepCMAES(Strategy):
         return _params_from_constants(consts, 1.0, SepCMAESParams)
 
     def _param_ranges(self):
-        return {
-            "sigma_init": (1e-30, float("inf")),
-            "mu_eff": (1.0, float(self.pop_size)),
-            "c_mean": (0.0, 1.0),
-            "c_sigma": (0.0, 1.0),
-            "d_sigma": (1e-30, float("inf")),
-            "c_c": (0.0, 1.0),
-            "c_1": (0.0, 1.0),
-            "c_mu": (0.0, 1.0),
-        }
+        return cma_param_ranges(self.pop_size)
 
     def _init(self, key, params, init_genome, init_population):
         d = self.genome_size
