@@ -27,6 +27,10 @@ import jax.numpy as jnp
 INF = jnp.inf
 SHADE_LEVELS = 255  # shades resolve to 1/255, the 256 grey levels of a camera pixel
 _SHADE_BITS = 0xFF
+# Bit pattern of +inf: what a ray that hits nothing packs to (see ``nearest_hit``).
+_PACKED_NONE = 0x7F800000
+# Arenas with up to this many walls + cylinders are unrolled (see ``cast_rays``).
+UNROLL_MAX = 64
 
 
 def _wall_parts(walls: jax.Array):
@@ -36,27 +40,14 @@ def _wall_parts(walls: jax.Array):
 
 def ray_walls(ox, oy, ux, uy, walls, mask) -> jax.Array:
     """Distance along each ray to each wall, inf where missed: (R,) rays -> (R, W)."""
-    ax, ay, ex, ey = _wall_parts(walls)
-    wx = ax[None, :] - ox[:, None]
-    wy = ay[None, :] - oy[:, None]
-    ux, uy = ux[:, None], uy[:, None]
-    inv = 1.0 / (ux * ey - uy * ex)
-    t = (wx * ey - wy * ex) * inv
-    s = (wx * uy - wy * ux) * inv
-    hit = (t >= 0.0) & (s >= 0.0) & (s <= 1.0) & mask[None, :]
-    return jnp.where(hit, t, INF)
+    o = [v[:, None] for v in (ox, oy, ux, uy)]
+    return _ray_wall(*o, walls[None], mask[None, :])
 
 
 def ray_circles(ox, oy, ux, uy, circles, mask) -> jax.Array:
     """Distance along each ray to each circle, inf where missed: (R,) -> (R, C)."""
-    cx, cy, cr = circles[..., 0], circles[..., 1], circles[..., 2]
-    wx = cx[None, :] - ox[:, None]
-    wy = cy[None, :] - oy[:, None]
-    b = wx * ux[:, None] + wy * uy[:, None]
-    disc = b * b - (wx * wx + wy * wy - cr * cr)
-    t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
-    hit = (disc >= 0.0) & (t >= 0.0) & mask[None, :]
-    return jnp.where(hit, t, INF)
+    o = [v[:, None] for v in (ox, oy, ux, uy)]
+    return _ray_circle(*o, circles[None], mask[None, :])
 
 
 def _pack(t, shade):
@@ -77,16 +68,57 @@ def nearest_hit(t_walls, t_circles, wall_shade, circle_shade):
         jnp.min(_pack(t_walls, wall_shade), axis=-1),
         jnp.min(_pack(t_circles, circle_shade), axis=-1),
     )
+    return _unpack(packed)
+
+
+def _unpack(packed):
+    """Inverse of the packing: (distance, shade) with shade 0 where nothing is hit."""
     t_min = jax.lax.bitcast_convert_type(packed & ~_SHADE_BITS, jnp.float32)
     shade = (packed & _SHADE_BITS).astype(jnp.float32) / SHADE_LEVELS
     return t_min, jnp.where(jnp.isfinite(t_min), shade, 0.0)
 
 
+def _ray_wall(ox, oy, ux, uy, wall, on):
+    """Distance along rays (R,) to one wall (4,), inf where missed or masked."""
+    ax, ay = wall[..., 0], wall[..., 1]
+    ex, ey = wall[..., 2] - ax, wall[..., 3] - ay
+    wx, wy = ax - ox, ay - oy
+    inv = 1.0 / (ux * ey - uy * ex)
+    t = (wx * ey - wy * ex) * inv
+    s = (wx * uy - wy * ux) * inv
+    return jnp.where((t >= 0.0) & (s >= 0.0) & (s <= 1.0) & on, t, INF)
+
+
+def _ray_circle(ox, oy, ux, uy, circle, on):
+    """Distance along rays (R,) to one circle (3,), inf where missed or masked."""
+    wx, wy = circle[..., 0] - ox, circle[..., 1] - oy
+    b = wx * ux + wy * uy
+    disc = b * b - (wx * wx + wy * wy - circle[..., 2] * circle[..., 2])
+    t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
+    return jnp.where((disc >= 0.0) & (t >= 0.0) & on, t, INF)
+
+
 def cast_rays(ox, oy, ux, uy, arena):
-    """Ray cast against every wall and cylinder: (t (R,), shade (R,)), t inf if none."""
-    tw = ray_walls(ox, oy, ux, uy, arena.walls, arena.wall_mask)
-    tc = ray_circles(ox, oy, ux, uy, arena.cylinders, arena.cylinder_mask)
-    return nearest_hit(tw, tc, arena.wall_shade, arena.cylinder_shade)
+    """Ray cast against every wall and cylinder: (t (R,), shade (R,)), t inf if none.
+
+    Up to ``UNROLL_MAX`` elements the cast is unrolled over them: every operation is
+    then elementwise on (R,) under a population ``vmap``, which fuses into one kernel
+    and vectorises over robots (about 2x faster on CPU than the (R, elements) layout
+    with its short reductions); larger arenas use the (R, elements) layout.
+    """
+    n_walls, n_cyl = arena.walls.shape[-2], arena.cylinders.shape[-2]
+    if n_walls + n_cyl > UNROLL_MAX:
+        tw = ray_walls(ox, oy, ux, uy, arena.walls, arena.wall_mask)
+        tc = ray_circles(ox, oy, ux, uy, arena.cylinders, arena.cylinder_mask)
+        return nearest_hit(tw, tc, arena.wall_shade, arena.cylinder_shade)
+    packed = jnp.full(jnp.shape(ox), _PACKED_NONE, jnp.int32)
+    for k in range(n_walls):
+        t = _ray_wall(ox, oy, ux, uy, arena.walls[k], arena.wall_mask[k])
+        packed = jnp.minimum(packed, _pack(t, arena.wall_shade[k]))
+    for k in range(n_cyl):
+        t = _ray_circle(ox, oy, ux, uy, arena.cylinders[k], arena.cylinder_mask[k])
+        packed = jnp.minimum(packed, _pack(t, arena.cylinder_shade[k]))
+    return _unpack(packed)
 
 
 def segments_blocked(px, py, qx, qy, walls, mask) -> jax.Array:
@@ -128,10 +160,10 @@ def _circle_entry(wx, wy, dx, dy, rad):
     return jnp.where(inside_inward, 0.0, jnp.where(enter, jnp.maximum(t, 0.0), INF))
 
 
-def swept_contact(p0x, p0y, dx, dy, radius, arena) -> jax.Array:
-    """First fraction t in [0, 1] of the move p0 -> p0 + d at which a circle of
-    ``radius`` touches a wall or cylinder; inf if the move is free. Scalars in."""
-    ax, ay, ex, ey = _wall_parts(arena.walls)
+def _swept_wall(p0x, p0y, dx, dy, radius, wall, on):
+    """First contact fraction of the swept circle with one wall (4,) (inf: none)."""
+    ax, ay = wall[..., 0], wall[..., 1]
+    ex, ey = wall[..., 2] - ax, wall[..., 3] - ay
     len2 = ex * ex + ey * ey
     inv_len = jax.lax.rsqrt(jnp.maximum(len2, 1e-24))
     nx, ny = -ey * inv_len, ex * inv_len
@@ -151,9 +183,36 @@ def swept_contact(p0x, p0y, dx, dy, radius, arena) -> jax.Array:
     t_side = jnp.where(side_ok, t_side, jnp.where(band, 0.0, INF))
     t_a = _circle_entry(rx, ry, dx, dy, radius)
     t_b = _circle_entry(rx - ex, ry - ey, dx, dy, radius)
-    t_wall = jnp.minimum(t_side, jnp.minimum(t_a, t_b))
-    t_wall = jnp.min(jnp.where(arena.wall_mask, t_wall, INF))
-    cx, cy, cr = arena.cylinders[:, 0], arena.cylinders[:, 1], arena.cylinders[:, 2]
-    t_cyl = _circle_entry(p0x - cx, p0y - cy, dx, dy, cr + radius)
-    t_cyl = jnp.min(jnp.where(arena.cylinder_mask, t_cyl, INF))
-    return jnp.minimum(t_wall, t_cyl)
+    return jnp.where(on, jnp.minimum(t_side, jnp.minimum(t_a, t_b)), INF)
+
+
+def _swept_cylinder(p0x, p0y, dx, dy, radius, cylinder, on):
+    """First contact fraction of the swept circle with one cylinder (3,) (inf: none)."""
+    t = _circle_entry(
+        p0x - cylinder[..., 0],
+        p0y - cylinder[..., 1],
+        dx,
+        dy,
+        cylinder[..., 2] + radius,
+    )
+    return jnp.where(on, t, INF)
+
+
+def swept_contact(p0x, p0y, dx, dy, radius, arena) -> jax.Array:
+    """First fraction t in [0, 1] of the move p0 -> p0 + d at which a circle of
+    ``radius`` touches a wall or cylinder; inf if the move is free. Scalars in.
+
+    Unrolled over the elements up to ``UNROLL_MAX`` of them (see ``cast_rays``).
+    """
+    walls, cylinders = arena.walls, arena.cylinders
+    move = (p0x, p0y, dx, dy, radius)
+    if walls.shape[-2] + cylinders.shape[-2] > UNROLL_MAX:
+        t_wall = jnp.min(_swept_wall(*move, walls, arena.wall_mask))
+        t_cyl = jnp.min(_swept_cylinder(*move, cylinders, arena.cylinder_mask))
+        return jnp.minimum(t_wall, t_cyl)
+    t = jnp.full(jnp.shape(p0x), INF, jnp.float32)
+    for k in range(walls.shape[-2]):
+        t = jnp.minimum(t, _swept_wall(*move, walls[k], arena.wall_mask[k]))
+    for k in range(cylinders.shape[-2]):
+        t = jnp.minimum(t, _swept_cylinder(*move, cylinders[k], arena.cylinder_mask[k]))
+    return t
