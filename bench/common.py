@@ -76,6 +76,29 @@ def time_call(
     return first, best
 
 
+def cpu_seconds_per_call(fn: Callable[[], Any], *, repeats: int = 3) -> float:
+    """Best process CPU seconds (all threads) per ``fn()`` call, warm-up excluded.
+
+    On a shared, loaded CPU the wall time says more about the neighbours than about the
+    code; ``cores / cpu_seconds`` is the rate the code would reach with every core to
+    itself (an upper bound when threads wait on each other).
+    """
+    block(fn())
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.process_time()
+        block(fn())
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def cpu_load_note() -> str:
+    """'load 1.2 on 2 cores' (the 1-minute load average), for CPU rows."""
+    import os
+
+    return f"load {os.getloadavg()[0]:.1f} on {_cpu_count()} cores"
+
+
 @dataclass
 class Row:
     """One measured figure: what, ours, a peer's, the unit, and the target if any."""

@@ -32,6 +32,7 @@ between fusions are not counted, so the real traffic is higher. CPU peaks: n/a.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -43,7 +44,16 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import Report, Row, arg_parser, finish, time_call  # noqa: E402
+from bench.common import (  # noqa: E402
+    Report,
+    Row,
+    _cpu_count,
+    arg_parser,
+    cpu_load_note,
+    cpu_seconds_per_call,
+    finish,
+    time_call,
+)
 from jaxevo.envs import world2d as w2  # noqa: E402
 
 N_NEURONS = 10
@@ -355,6 +365,12 @@ def main(argv=None) -> Report:
         )
         rate = pop * N_STEPS / seconds
         note = _roofline_note(rate)
+        if not on_gpu:
+            cpu_s = cpu_seconds_per_call(lambda k=keys, n=nets: rollout(k, n, params))
+            note += (
+                f"; {_cpu_count() * pop * N_STEPS / cpu_s:.3g}/s from process CPU "
+                f"time x {_cpu_count()} cores ({cpu_load_note()})"
+            )
         gated = pop >= 65536 if on_gpu else True
         _add(
             report,
@@ -377,7 +393,11 @@ def main(argv=None) -> Report:
             k, max_walls=N_WALLS, max_cylinders=N_CYL, max_lights=N_LIGHTS
         )
     )(jax.random.split(jax.random.key(7), pop))
-    per_arena = jax.jit(jax.vmap(lambda k, n, a: one(k, n, params.replace(arena=a))))
+    # Per-robot arenas run faster in the (rays, elements) layout (WorldConfig docs).
+    one_vec = make_rollout(w2.World(dataclasses.replace(CONFIG, unroll_max=0)))
+    per_arena = jax.jit(
+        jax.vmap(lambda k, n, a: one_vec(k, n, params.replace(arena=a)))
+    )
     nets = ctrnn_params(jax.random.key(pop), pop)
     keys = jax.random.split(jax.random.key(pop + 1), pop)
     _, seconds = time_call(lambda: per_arena(keys, nets, arenas), repeats=repeats)

@@ -1,5 +1,6 @@
 """The world as a whole: batching, determinism, reset, builders, padding, validation."""
 
+import dataclasses
 import functools
 
 import jax
@@ -261,3 +262,32 @@ def test_config_is_hashable_and_static_under_jit():
         FORAGING,
     )
     assert obs.camera.shape == (64,)
+
+
+def test_unrolled_and_vectorised_element_layouts_agree():
+    """``unroll_max`` only changes the layout of the arithmetic, never the result:
+    closed-loop rollouts in random arenas (camera, noise, IR, collisions) agree to
+    float32 rounding in both layouts, and give the same collision sequence."""
+    arenas = jax.vmap(lambda k: w2.random_arena(k, **RANDOM_COUNTS))(
+        jax.random.split(jax.random.key(11), 6)
+    )
+    vectorised = w2.World(dataclasses.replace(NOISY.config, unroll_max=0))
+    keys = jax.random.split(jax.random.key(12), 6)
+
+    def run(world):
+        def one(key, arena):
+            return _closed_loop(key, w2.make_params(arena), world, STEPS)[1]
+
+        return jax.jit(jax.vmap(one))(keys, arenas)
+
+    (obs_u, info_u), (obs_v, info_v) = run(NOISY), run(vectorised)
+    np.testing.assert_array_equal(info_u.collided, info_v.collided)
+    leaves_u, leaves_v = (
+        jax.tree.leaves((obs_u, info_u)),
+        jax.tree.leaves((obs_v, info_v)),
+    )
+    for a, b in zip(leaves_u, leaves_v, strict=True):
+        np.testing.assert_allclose(
+            np.asarray(a, float), np.asarray(b, float), atol=1e-5
+        )
+    assert int(info_u.collided.sum()) > 0  # the rollouts do exercise the contacts

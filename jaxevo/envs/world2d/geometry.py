@@ -29,7 +29,8 @@ SHADE_LEVELS = 255  # shades resolve to 1/255, the 256 grey levels of a camera p
 _SHADE_BITS = 0xFF
 # Bit pattern of +inf: what a ray that hits nothing packs to (see ``nearest_hit``).
 _PACKED_NONE = 0x7F800000
-# Arenas with up to this many walls + cylinders are unrolled (see ``cast_rays``).
+# Default of ``WorldConfig.unroll_max``: arenas with up to this many walls + cylinders
+# are unrolled over their elements (see ``cast_rays``).
 UNROLL_MAX = 64
 
 
@@ -98,16 +99,18 @@ def _ray_circle(ox, oy, ux, uy, circle, on):
     return jnp.where((disc >= 0.0) & (t >= 0.0) & on, t, INF)
 
 
-def cast_rays(ox, oy, ux, uy, arena):
+def cast_rays(ox, oy, ux, uy, arena, unroll_max: int = UNROLL_MAX):
     """Ray cast against every wall and cylinder: (t (R,), shade (R,)), t inf if none.
 
-    Up to ``UNROLL_MAX`` elements the cast is unrolled over them: every operation is
-    then elementwise on (R,) under a population ``vmap``, which fuses into one kernel
-    and vectorises over robots (about 2x faster on CPU than the (R, elements) layout
-    with its short reductions); larger arenas use the (R, elements) layout.
+    Up to ``unroll_max`` elements the cast is unrolled over them: every operation is
+    then elementwise on (R,) under a population ``vmap``, which fuses into a few
+    kernels vectorised over robots (2-3x faster on CPU than the (R, elements) layout
+    with its short reductions, when the arena is shared by the population). Larger
+    arenas, or ``unroll_max=0``, use the (R, elements) layout, which is faster when
+    every robot has its own arena (a vmap over arenas: 2.5x on CPU).
     """
     n_walls, n_cyl = arena.walls.shape[-2], arena.cylinders.shape[-2]
-    if n_walls + n_cyl > UNROLL_MAX:
+    if n_walls + n_cyl > unroll_max:
         tw = ray_walls(ox, oy, ux, uy, arena.walls, arena.wall_mask)
         tc = ray_circles(ox, oy, ux, uy, arena.cylinders, arena.cylinder_mask)
         return nearest_hit(tw, tc, arena.wall_shade, arena.cylinder_shade)
@@ -198,15 +201,17 @@ def _swept_cylinder(p0x, p0y, dx, dy, radius, cylinder, on):
     return jnp.where(on, t, INF)
 
 
-def swept_contact(p0x, p0y, dx, dy, radius, arena) -> jax.Array:
+def swept_contact(
+    p0x, p0y, dx, dy, radius, arena, unroll_max: int = UNROLL_MAX
+) -> jax.Array:
     """First fraction t in [0, 1] of the move p0 -> p0 + d at which a circle of
     ``radius`` touches a wall or cylinder; inf if the move is free. Scalars in.
 
-    Unrolled over the elements up to ``UNROLL_MAX`` of them (see ``cast_rays``).
+    Unrolled over the elements up to ``unroll_max`` of them (see ``cast_rays``).
     """
     walls, cylinders = arena.walls, arena.cylinders
     move = (p0x, p0y, dx, dy, radius)
-    if walls.shape[-2] + cylinders.shape[-2] > UNROLL_MAX:
+    if walls.shape[-2] + cylinders.shape[-2] > unroll_max:
         t_wall = jnp.min(_swept_wall(*move, walls, arena.wall_mask))
         t_cyl = jnp.min(_swept_cylinder(*move, cylinders, arena.cylinder_mask))
         return jnp.minimum(t_wall, t_cyl)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxevo.envs.world2d.geometry import swept_contact
+from jaxevo.envs.world2d.geometry import UNROLL_MAX, swept_contact
 
 CONTACT_SKIN = 1e-5  # m left between body and obstacle after a contact
 
@@ -63,7 +63,9 @@ def kinematics(x, y, heading, v_left, v_right, wheel_base, dt):
     return x + chord * jnp.cos(mid), y + chord * jnp.sin(mid), wrap_angle(heading + phi)
 
 
-def move(x, y, heading, speeds, robot, arena, line_motion: bool):
+def move(
+    x, y, heading, speeds, robot, arena, line_motion: bool, unroll_max: int = UNROLL_MAX
+):
     """One control period of motion with collisions.
 
     Returns:
@@ -79,7 +81,7 @@ def move(x, y, heading, speeds, robot, arena, line_motion: bool):
             x, y, heading, v_left, v_right, robot.wheel_base, robot.dt
         )
     dx, dy = nx - x, ny - y
-    t_hit = swept_contact(x, y, dx, dy, robot.radius, arena)
+    t_hit = swept_contact(x, y, dx, dy, robot.radius, arena, unroll_max)
     collided = t_hit <= 1.0
     length = jnp.sqrt(dx * dx + dy * dy)
     t_stop = jnp.maximum(t_hit - CONTACT_SKIN / jnp.maximum(length, 1e-12), 0.0)

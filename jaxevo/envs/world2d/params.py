@@ -192,6 +192,10 @@ class WorldConfig:
             (x + level * xi); the result is clipped to [0, 1].
         line_motion: move only along the heading, never turn (paper 002's RL task).
         reset_tries: candidate start poses drawn at reset (the first free one is used).
+        unroll_max: arenas with up to this many walls + cylinders run their ray casts
+            and collisions unrolled over the elements (fastest when the population
+            shares one arena); 0 keeps the (rays, elements) layout, faster when every
+            robot has its own arena (``geometry.cast_rays``).
     """
 
     ir: bool = True
@@ -207,6 +211,7 @@ class WorldConfig:
     noise_mode: str = "relative"
     line_motion: bool = False
     reset_tries: int = 16
+    unroll_max: int = 64
 
     def __post_init__(self):
         if self.ir_model not in IR_MODELS:
@@ -221,6 +226,8 @@ class WorldConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name}={value!r}: must be an integer >= 1")
+        if not isinstance(self.unroll_max, int) or self.unroll_max < 0:
+            raise ValueError(f"unroll_max={self.unroll_max!r}: must be an integer >= 0")
         if self.camera_sectors > self.camera_pixels:
             raise ValueError(
                 f"camera_sectors={self.camera_sectors} > camera_pixels="

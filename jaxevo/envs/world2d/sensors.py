@@ -50,7 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxevo.envs.world2d.geometry import cast_rays, segments_blocked
+from jaxevo.envs.world2d.geometry import UNROLL_MAX, cast_rays, segments_blocked
 
 IR_RAW_MAX = 1023.0
 LIGHT_RAW_DARK = 500.0
@@ -156,10 +156,12 @@ def ir_ray_geometry(x, y, heading, robot, sensors, n_rays: int):
     return _sensor_frames(x, y, cos_h, sin_h, robot.radius, positions, directions)
 
 
-def ir_ray(x, y, heading, arena, robot, sensors, n_rays: int = 1):
+def ir_ray(
+    x, y, heading, arena, robot, sensors, n_rays: int = 1, unroll_max: int = UNROLL_MAX
+):
     """IR readings (8,) of the ray model, and the per-ray hit distances (8 * n_rays,)."""
     px, py, ux, uy = ir_ray_geometry(x, y, heading, robot, sensors, n_rays)
-    t, shade = cast_rays(px, py, ux, uy, arena)
+    t, shade = cast_rays(px, py, ux, uy, arena, unroll_max)
     value = shade * ir_response(t, sensors.ir_range, sensors.ir_d0)
     n = robot.ir_directions.shape[0]
     return jnp.max(value.reshape(n, n_rays), axis=-1), t
@@ -276,11 +278,21 @@ def sector_matrix(n_pixels: int, n_sectors: int) -> tuple[np.ndarray, np.ndarray
     return onehot, onehot.sum(axis=0)
 
 
-def camera(x, y, heading, arena, robot, sensors, n_pixels: int, n_sectors: int):
+def camera(
+    x,
+    y,
+    heading,
+    arena,
+    robot,
+    sensors,
+    n_pixels: int,
+    n_sectors: int,
+    unroll_max: int = UNROLL_MAX,
+):
     """Linear camera: pixels (n_pixels,) and sector means (n_sectors,)."""
     angles = heading + camera_angles(robot.camera_fov, n_pixels)
     ox, oy = jnp.full((n_pixels,), x), jnp.full((n_pixels,), y)
-    t, shade = cast_rays(ox, oy, jnp.cos(angles), jnp.sin(angles), arena)
+    t, shade = cast_rays(ox, oy, jnp.cos(angles), jnp.sin(angles), arena, unroll_max)
     pixels = jnp.where(t <= sensors.camera_range, shade, sensors.camera_background)
     onehot, count = sector_matrix(n_pixels, n_sectors)
     return pixels, (pixels @ jnp.asarray(onehot)) / jnp.asarray(count)

@@ -134,7 +134,7 @@ def observe(
     if not config.ir:
         ir = empty
     elif config.ir_model == "ray":
-        ir, _ = S.ir_ray(x, y, h, arena, robot, sp, config.ir_rays)
+        ir, _ = S.ir_ray(x, y, h, arena, robot, sp, config.ir_rays, config.unroll_max)
     else:
         ir = S.ir_table(x, y, h, arena, robot, sp)
     light = (
@@ -147,7 +147,15 @@ def observe(
     floor = S.ground(x, y, h, arena, robot) if config.ground else empty
     if config.camera:
         pixels, sectors = S.camera(
-            x, y, h, arena, robot, sp, config.camera_pixels, config.camera_sectors
+            x,
+            y,
+            h,
+            arena,
+            robot,
+            sp,
+            config.camera_pixels,
+            config.camera_sectors,
+            config.unroll_max,
         )
     else:
         pixels, sectors = empty, empty
@@ -179,7 +187,14 @@ def step(
     arena, robot = params.arena, params.robot
     speeds = wheel_speeds(wheel_command, robot.max_speed, config.line_motion)
     x, y, heading, collided, displacement = move(
-        state.x, state.y, state.heading, speeds, robot, arena, config.line_motion
+        state.x,
+        state.y,
+        state.heading,
+        speeds,
+        robot,
+        arena,
+        config.line_motion,
+        config.unroll_max,
     )
     new_state = state.replace(
         x=x,
