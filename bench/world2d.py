@@ -386,6 +386,26 @@ def main(argv=None) -> Report:
             ),
         )
 
+    # The same shared-arena rollout in the (rays, elements) layout, for comparison.
+    pop = pops[min(2, len(pops) - 1)]
+    one_vec = make_rollout(w2.World(dataclasses.replace(CONFIG, unroll_max=0)))
+    rollout_vec = jax.jit(jax.vmap(one_vec, in_axes=(0, 0, None)))
+    nets = ctrnn_params(jax.random.key(pop), pop)
+    keys = jax.random.split(jax.random.key(pop + 1), pop)
+    _, seconds = time_call(lambda: rollout_vec(keys, nets, params), repeats=repeats)
+    rate = pop * N_STEPS / seconds
+    _add(
+        report,
+        Row(
+            f"robot-steps/s pop={pop}, (rays, elements) layout (unroll_max=0)",
+            rate,
+            peer_rate,
+            "numpy per-robot loop",
+            "robot-steps/s",
+            note=_roofline_note(rate) + "; the default unrolls over the 28 elements",
+        ),
+    )
+
     # Each robot in its own arena (arena batched along the population).
     pop = pops[1]
     arenas = jax.vmap(
