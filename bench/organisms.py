@@ -21,6 +21,15 @@ batch_size=chunk)`` inside one jit instead. On GPU no chunking by default.
 Figures are organism physics steps per second (one frame = 10 of them), best of
 ``ROUNDS`` interleaved rounds of raw and env timings; the overhead is ``raw / env - 1``
 at the same batch (target <= 10%).
+
+- per-module evolution: one generation of ``organism-snake`` (``per-module`` GA over
+  10-individual module populations, Izhikevich controllers decoded every frame, every
+  organism from reset, fitness, tell) vs raw ``mjx.step`` of the same model for the
+  same number of physics steps (batch = population); overhead = evo / raw - 1.
+- ``--snake-40``: the paper's snake experiment (5 modules, 10 per module, 800 ticks,
+  30 generations, online: evaluations follow each other without reset) with 40
+  replications in one call (``vmap``), wall time; ``--snake-mode batched`` runs every
+  evaluation from reset instead.
 """
 
 from __future__ import annotations
@@ -43,6 +52,8 @@ from bench.common import Report, Row, arg_parser, block, finish, time_call  # no
 from jaxevo.envs.organism import make  # noqa: E402
 
 QUICK_SIZES = (1, 64, 256)
+QUICK_EVO = (16, 100)  # (population, ticks per evaluation)
+FULL_EVO = (1024, 200)
 FULL_SIZES = (1, 1024, 16384)
 QUICK_FRAMES = 2
 FULL_FRAMES = 10
@@ -140,6 +151,108 @@ def c_mujoco_rate(env, commands: np.ndarray, min_time: float = 0.5) -> float:
     return 1.0 / best
 
 
+def evolution_overhead(report: Report, quick: bool, chunk: int, mode: str) -> None:
+    """Per-module evolution generation vs raw mjx.step for the same physics steps."""
+    import dataclasses
+
+    from jaxevo import tasks
+    from tasks.organism import _batched
+
+    pop, steps = QUICK_EVO if quick else FULL_EVO
+    task = dataclasses.replace(tasks.get("organism-snake"), steps=steps)
+    strategy = task.make_strategy(pop_size=pop)
+    params = task.default_params()
+    state = strategy.init(jax.random.key(0), task.strategy_defaults(strategy))
+    env = task.env
+
+    def generation():
+        return _batched(jax.random.key(1), task, strategy, state, params, 1, False)
+
+    n_frames = steps // 10
+    commands = jnp.asarray(wave_commands(n_frames, env.n_modules, env.control_dt))
+    data = jax.tree.map(
+        lambda x: jnp.broadcast_to(x, (pop, *x.shape)),
+        env.reset(jax.random.key(0), params.env).data,
+    )
+    size = min(pop, chunk) if chunk and mode == "host" else pop
+    raw = _host_chunks(make_raw(env, commands, size, chunk, mode), (data,), pop, size)
+    first_evo, sec_evo = time_call(generation, repeats=2)
+    first_raw, sec_raw = time_call(raw, repeats=2)
+    for _ in range(ROUNDS - 1):
+        sec_evo = min(sec_evo, time_call(generation, repeats=2)[1])
+        sec_raw = min(sec_raw, time_call(raw, repeats=2)[1])
+    physics = pop * n_frames * env.config.n_substeps
+    overhead = sec_evo / sec_raw - 1.0
+    report.add(
+        Row(
+            figure=f"snake per-module evolution, 1 generation, pop {pop}, {steps} ticks",
+            jaxevo=physics / sec_evo,
+            peer=physics / sec_raw,
+            peer_name="raw mjx.step, same steps",
+            unit="organism-steps/s",
+            target="overhead <= 10%",
+            met=overhead <= 0.10,
+            note=(
+                f"overhead {100 * overhead:+.1f}%, {sec_evo * 1e3:.0f} ms per "
+                f"generation, compile+first {first_evo:.1f} s (raw {first_raw:.1f} s)"
+            ),
+        )
+    )
+
+
+def snake_40(report: Report, quick: bool, mode: str) -> None:
+    """The paper's snake run (30 generations) with 40 replications in one call."""
+    import dataclasses
+
+    from jaxevo import tasks
+    from tasks.organism import _batched, _online
+
+    task = tasks.get("organism-snake")
+    replications, generations = (4, 2) if quick else (40, task.generations)
+    if quick:
+        task = dataclasses.replace(task, steps=100)
+    strategy = task.make_strategy()
+    params = task.default_params()
+    s_params = task.strategy_defaults(strategy)
+    drive = _online if mode == "online" else _batched
+
+    @jax.jit
+    def run(keys):
+        def one(key):
+            k_init, k_run = jax.random.split(key)
+            state = strategy.init(k_init, s_params)
+            state, records = drive(
+                k_run, task, strategy, state, params, generations, False
+            )
+            return state.best_fitness, records["fitness"]
+
+        return jax.vmap(one)(keys)
+
+    keys = jax.random.split(jax.random.key(0), replications)
+    t0 = time.perf_counter()
+    block(run.lower(keys).compile())
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    best, fitness = block(run(keys))
+    wall = time.perf_counter() - t0
+    best = np.asarray(best)
+    report.add(
+        Row(
+            figure=(
+                f"snake {mode} evolution: {replications} replications x {generations} "
+                f"generations x 10 x {task.steps} ticks"
+            ),
+            jaxevo=wall,
+            unit="s wall",
+            note=(
+                f"compile {compile_s:.0f} s; best STRAIGHTON mean {best.mean():.3g}, "
+                f"max {best.max():.3g}; invalid evaluations "
+                f"{int((~np.isfinite(np.asarray(fitness))).sum())}"
+            ),
+        )
+    )
+
+
 def main(argv: list[str] | None = None) -> Report:
     """Run the organism benchmark; returns the report (also printed)."""
     parser = arg_parser(__doc__.splitlines()[0])
@@ -158,6 +271,20 @@ def main(argv: list[str] | None = None) -> Report:
         default="host",
         help="host: one compiled chunk called per chunk; jit: lax.map in one jit",
     )
+    parser.add_argument(
+        "--snake-40",
+        action="store_true",
+        help="also run the paper's snake experiment with 40 replications at once",
+    )
+    parser.add_argument(
+        "--snake-mode",
+        choices=("online", "batched"),
+        default="online",
+        help="--snake-40 evaluation mode (online: the paper's, no reset)",
+    )
+    parser.add_argument(
+        "--skip-sweep", action="store_true", help="skip the raw/env batch sweep"
+    )
     args = parser.parse_args(argv)
     on_cpu = jax.devices()[0].platform == "cpu"
     chunk = args.chunk if args.chunk is not None else (64 if on_cpu else 0)
@@ -175,7 +302,7 @@ def main(argv: list[str] | None = None) -> Report:
     state0 = env.reset(jax.random.key(0), params)
     best_env = 0.0
     compiled = {}
-    for batch in sizes:
+    for batch in () if args.skip_sweep else sizes:
         states = jax.tree.map(
             lambda x, b=batch: jnp.broadcast_to(x, (b, *x.shape)), state0
         )
@@ -227,17 +354,21 @@ def main(argv: list[str] | None = None) -> Report:
                 ),
             )
         )
-    c_rate = c_mujoco_rate(env, commands_np)
-    report.add(
-        Row(
-            figure="snake env.step best batch vs C MuJoCo mj_step (1 thread)",
-            jaxevo=best_env,
-            peer=c_rate,
-            peer_name="C MuJoCo mj_step, 1 thread",
-            unit="organism-steps/s",
-            note=f"mujoco {mujoco.__version__}, float64",
+    evolution_overhead(report, args.quick, chunk, mode)
+    if args.snake_40:
+        snake_40(report, args.quick, args.snake_mode)
+    if best_env:
+        c_rate = c_mujoco_rate(env, commands_np)
+        report.add(
+            Row(
+                figure="snake env.step best batch vs C MuJoCo mj_step (1 thread)",
+                jaxevo=best_env,
+                peer=c_rate,
+                peer_name="C MuJoCo mj_step, 1 thread",
+                unit="organism-steps/s",
+                note=f"mujoco {mujoco.__version__}, float64",
+            )
         )
-    )
     finish(report, args.json)
     return report
 

@@ -213,3 +213,16 @@ def render_video(env, qpos, path: str | Path, *, fps: float = 10.0, **kwargs) ->
             "instead, or install imageio-ffmpeg for .mp4."
         ) from err
     return len(frames)
+
+
+def try_render_video(env, qpos, path: str | Path, **kwargs) -> str | None:
+    """``render_video``, but a missing OpenGL context gives one line instead of raising.
+
+    Returns:
+      None when the video was written, else the one-line reason it was not.
+    """
+    try:
+        render_video(env, qpos, path, **kwargs)
+    except RuntimeError as err:
+        return f"no video written to {Path(path).name}: {str(err).splitlines()[0]}"
+    return None

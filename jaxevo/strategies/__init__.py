@@ -182,4 +182,5 @@ __all__ = [
     "register",
 ]
 
+from jaxevo.strategies import modules as _modules  # noqa: E402, F401  (per-module)
 from jaxevo.strategies import structure  # noqa: E402, F401  (registers "ens3", "eant")

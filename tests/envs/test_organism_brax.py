@@ -5,6 +5,8 @@ with a positive action adds dt to the velocity, the position moves by velocity *
 the reward is the position).
 """
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -74,3 +76,37 @@ def test_bad_arguments_raise(fast):
         BraxEnv.create("unicycle")
     with pytest.raises(ValueError, match="shape"):
         fast.step(jax.random.key(0), fast.reset(jax.random.key(0)), jnp.zeros(2))
+
+
+def _brax_task(env_name: str, steps: int):
+    import dataclasses
+
+    import jaxevo.tasks as T
+
+    return dataclasses.replace(T.get("brax-ant"), env_name=env_name, steps=steps)
+
+
+def test_brax_task_runs_through_the_runner_on_the_fast_env():
+    """Cheap smoke test of the brax task path (brax's trivial env compiles in seconds)."""
+    from jaxevo.runner import evolve
+
+    task = _brax_task("fast", STEPS)
+    result = evolve(task, generations=2, pop_size=4)
+    m = result.metrics
+    assert np.isfinite(m["best"]).all() and (m["term_episode_steps"] == STEPS).all()
+    # additive tanh net: actions in [-1, 1]; the return is at most the all-positive one
+    assert (m["best"] <= fast_return(np.ones(STEPS)) + 1e-4).all()
+    np.testing.assert_allclose(m["best"], m["term_episode_return"], rtol=1e-6)
+
+
+@pytest.mark.skipif(
+    not os.environ.get("JAXEVO_SLOW_TESTS"),
+    reason="brax-ant's MJX compile takes ~1-2.5 min on a 2-core CPU; "
+    "set JAXEVO_SLOW_TESTS=1 to run it",
+)
+@pytest.mark.parametrize("env_name", ["ant", "halfcheetah"])
+def test_brax_locomotion_task_two_tiny_generations(env_name):
+    from jaxevo.runner import evolve
+
+    result = evolve(_brax_task(env_name, 10), generations=2, pop_size=4)
+    assert np.isfinite(result.metrics["best"]).all()

@@ -3,15 +3,31 @@
 Papers/snn-cpg-organisms.txt, section 4.3. ``morphology`` describes the tree of modules,
 ``mjcf`` writes the MuJoCo model, ``env`` steps it under jit/vmap, ``fitness`` holds the
 STRAIGHTON and DISTANCE terms, ``control`` runs one network per module (Izhikevich by
-default) and evaluates an organism.
+default) and evaluates an organism, ``online`` runs the paper's online evolution (one
+organism never reset, its evaluations following each other).
+
+Headless video: when no ``MUJOCO_GL`` is set, there is no display and an EGL library is
+installed, importing this package sets ``MUJOCO_GL=egl`` (before MuJoCo is imported
+here) so that ``jaxevo.plot.organism.render_video`` can render offscreen.
 """
 
-from jaxevo.envs.organism.control import (
+import ctypes.util
+import os
+
+if (
+    "MUJOCO_GL" not in os.environ
+    and not os.environ.get("DISPLAY")
+    and ctypes.util.find_library("EGL")
+):
+    os.environ["MUJOCO_GL"] = "egl"
+
+from jaxevo.envs.organism.control import (  # noqa: E402
     ModuleController,
     evaluate_organism,
     run_frames,
+    set_docked,
 )
-from jaxevo.envs.organism.env import (
+from jaxevo.envs.organism.env import (  # noqa: E402
     ORGANISMS,
     OrganismEnv,
     OrganismObs,
@@ -19,9 +35,15 @@ from jaxevo.envs.organism.env import (
     OrganismState,
     make,
 )
-from jaxevo.envs.organism.fitness import FITNESS, distance, get_fitness, straight_on
-from jaxevo.envs.organism.mjcf import BodyConfig, to_mjcf
-from jaxevo.envs.organism.morphology import (
+from jaxevo.envs.organism.fitness import (  # noqa: E402
+    FITNESS,
+    distance,
+    get_fitness,
+    locomotion_fitness,
+    straight_on,
+)
+from jaxevo.envs.organism.mjcf import BodyConfig, to_mjcf  # noqa: E402
+from jaxevo.envs.organism.morphology import (  # noqa: E402
     AXES,
     FACES,
     Morphology,
@@ -30,6 +52,7 @@ from jaxevo.envs.organism.morphology import (
     random_tree,
     snake,
 )
+from jaxevo.envs.organism.online import online_evolution  # noqa: E402
 
 __all__ = [
     "AXES",
@@ -47,10 +70,13 @@ __all__ = [
     "distance",
     "evaluate_organism",
     "get_fitness",
+    "locomotion_fitness",
     "make",
+    "online_evolution",
     "quadruped",
     "random_tree",
     "run_frames",
+    "set_docked",
     "snake",
     "straight_on",
     "to_mjcf",

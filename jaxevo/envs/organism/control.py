@@ -103,8 +103,9 @@ def run_frames(
 
     Returns:
       (state, net_state, trajectory) with trajectory ``com_xy`` (n_frames, 2),
-      ``commands`` and ``hinge`` (n_frames, n_modules), ``qpos`` (n_frames, nq) for
-      replay and video, ``finite`` (n_frames,).
+      ``part_com_xy`` (n_frames, n_parts, 2), ``commands`` and ``hinge``
+      (n_frames, n_modules), ``qpos`` (n_frames, nq) for replay and video,
+      ``finite`` (n_frames,).
     """
     net = controller.net
     obs0 = env.observe(state)
@@ -129,6 +130,7 @@ def run_frames(
         s, obs, info = env.step(k, s, commands, env_params)
         out = {
             "com_xy": info["com_xy"],
+            "part_com_xy": info["part_com_xy"],
             "commands": commands,
             "hinge": obs.hinge,
             "qpos": s.data.qpos,
@@ -143,6 +145,21 @@ def run_frames(
     return state, net_state, trajectory
 
 
+def set_docked(env: OrganismEnv, state: OrganismState, docked: Any) -> OrganismState:
+    """Close (``docked`` true) or open every breakable dock; traced ``docked`` is fine.
+
+    A no-op for organisms without a breakable edge.
+    """
+    if not env.morphology.breakable_edges:
+        return state
+    data = state.data
+    on = jnp.asarray(docked, bool)
+    active = jnp.where(
+        on, jnp.ones_like(data.eq_active), jnp.zeros_like(data.eq_active)
+    )
+    return state.replace(data=data.replace(eq_active=active))
+
+
 @functools.partial(jax.jit, static_argnames=("env", "steps", "controller"))
 def evaluate_organism(
     key: PRNGKey,
@@ -151,6 +168,7 @@ def evaluate_organism(
     env_params: OrganismParams,
     steps: int,
     controller: ModuleController = ModuleController(),
+    undocked: Any = False,
 ) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
     """One evaluation from reset: ``steps`` network ticks (``steps // window`` frames).
 
@@ -162,11 +180,15 @@ def evaluate_organism(
       steps: network ticks per evaluation (paper: 800 snake, 1000 the others); must
         be a multiple of ``controller.window``.
       controller: the module controller spec.
+      undocked: (traced) bool, open the breakable docks right after the reset (the
+        parts of a disrupted organism evolving apart).
 
     Returns:
-      (fitness, trajectory): fitness ``STRAIGHTON`` and ``DISTANCE`` (NaN where the
-      physics diverged: the worst under ``jaxevo.types``); trajectory as in
-      ``run_frames`` with ``com_xy`` of shape (n_frames + 1, 2) starting at reset.
+      (fitness, trajectory): fitness ``STRAIGHTON`` and ``DISTANCE`` of the whole
+      organism's centre (NaN where the physics diverged: the worst under
+      ``jaxevo.types``); trajectory as in ``run_frames`` with ``com_xy`` of shape
+      (n_frames + 1, 2) and ``part_com_xy`` (n_frames + 1, n_parts, 2) starting at
+      reset.
     """
     if steps % controller.window or steps < controller.window:
         raise ValueError(
@@ -180,11 +202,14 @@ def evaluate_organism(
             f"per_module_params must have a leading axis of n_modules={n} on every leaf."
         )
     k_reset, k_net, k_run = jax.random.split(key, 3)
-    state = env.reset(k_reset, env_params)
+    state = set_docked(
+        env, env.reset(k_reset, env_params), ~jnp.asarray(undocked, bool)
+    )
     net_state = jax.vmap(controller.net.init)(
         per_module_params, jax.random.split(k_net, n)
     )
     start = env.observe(state).com_xy
+    start_parts = env.part_com_xy(state)
     _, _, trajectory = run_frames(
         k_run,
         per_module_params,
@@ -196,7 +221,8 @@ def evaluate_organism(
         controller,
     )
     com = jnp.concatenate([start[None], trajectory["com_xy"]])
-    trajectory = {**trajectory, "com_xy": com}
+    parts = jnp.concatenate([start_parts[None], trajectory["part_com_xy"]])
+    trajectory = {**trajectory, "com_xy": com, "part_com_xy": parts}
     finite = jnp.all(trajectory["finite"])
     fitness = {
         name: jnp.where(finite, fn(com), jnp.nan) for name, fn in FITNESS.items()

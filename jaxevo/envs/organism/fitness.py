@@ -4,6 +4,10 @@ Paper: papers/snn-cpg-organisms.txt, section 3.1.4, Algorithms 3.2 (FitnessDista
 path length of the organism's position in the plane, summed step by step) and 3.3
 (FitnessStraightOn: ``10 * (x_end - x_start)`` if positive, else 0). EXPERIMENTS.md D3.
 
+``locomotion_fitness`` combines them with weights (sweepable task params) and credits
+each module: the organism's fitness while docked, its part's fitness once undocked
+(section 4.3.6: the parts of a disrupted organism go on evolving on their own).
+
 Both take a trajectory of centre-of-mass positions ``com_xy`` of shape (T + 1, 2) (the
 position at reset followed by one per control frame) and work under ``vmap``. A
 non-finite trajectory gives a non-finite fitness, which jaxevo ranks as the worst
@@ -12,7 +16,7 @@ non-finite trajectory gives a non-finite fitness, which jaxevo ranks as the wors
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -50,3 +54,42 @@ def get_fitness(name: str) -> Callable[[jax.Array], jax.Array]:
     if name not in FITNESS:
         raise ValueError(f"unknown fitness {name!r}; choose from {sorted(FITNESS)}.")
     return FITNESS[name]
+
+
+def locomotion_fitness(
+    com_xy: jax.Array,
+    part_com_xy: jax.Array,
+    part_of: Sequence[int],
+    weights: Mapping[str, jax.Array],
+    undocked: jax.Array,
+    finite: jax.Array,
+) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
+    """Weighted STRAIGHTON / DISTANCE of an organism and of each of its modules.
+
+    Args:
+      com_xy: (T + 1, 2) centre of the whole organism.
+      part_com_xy: (T + 1, n_parts, 2) centre of each part.
+      part_of: static, per module, the index of its part.
+      weights: fitness name (a key of ``FITNESS``) -> weight.
+      undocked: bool, the parts move apart: modules are credited their part's fitness.
+      finite: bool, the physics stayed finite (else every fitness is NaN).
+
+    Returns:
+      (fitness, module_fitness (n_modules,), terms): ``fitness`` is the mean of the
+      module fitness (= the organism's while docked); ``terms`` holds each named term
+      of the whole organism's centre.
+    """
+    unknown = sorted(set(weights) - set(FITNESS))
+    if unknown:
+        raise ValueError(f"unknown fitness {unknown}; choose from {sorted(FITNESS)}.")
+    terms = {name: FITNESS[name](com_xy) for name in FITNESS}
+    organism = sum(weights[n] * terms[n] for n in weights)
+    parts = jnp.moveaxis(part_com_xy, 1, 0)  # (n_parts, T + 1, 2)
+    part_fitness = sum(weights[n] * jax.vmap(FITNESS[n])(parts) for n in weights)
+    index = jnp.asarray(part_of, jnp.int32)
+    modules = jnp.where(undocked, part_fitness[index], organism)
+    modules = jnp.where(finite, modules, jnp.nan).astype(jnp.float32)
+    terms = {
+        n: jnp.where(finite, v, jnp.nan).astype(jnp.float32) for n, v in terms.items()
+    }
+    return jnp.mean(modules), modules, terms

@@ -1,0 +1,97 @@
+"""The four organism tasks of paper 003 (D3) through ``jaxevo.runner``, 2 tiny
+generations each (MJX compiles dominate: ~20-40 s per morphology on a cold 2-core CPU,
+seconds from the persistent cache), and their static checks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import jaxevo.tasks as T
+from jaxevo.runner import evolve
+
+NAMES = (
+    "organism-snake",
+    "organism-quadruped",
+    "organism-random",
+    "organism-disrupted",
+)
+TINY = dict(generations=2, pop_size=2)
+
+
+def tiny(name):
+    return dataclasses.replace(T.get(name), steps=20)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_task_runs_two_generations_through_the_runner(name):
+    task = tiny(name)
+    result = evolve(task, **TINY)
+    m = result.metrics
+    assert m["best"].shape == (2, 1, 1)
+    for key in ("best", "mean", "best_so_far", "term_STRAIGHTON", "term_DISTANCE"):
+        assert np.isfinite(m[key]).all(), key
+    assert (m["best"] >= 0).all()  # STRAIGHTON is never negative
+    np.testing.assert_allclose(m["best"], m["term_STRAIGHTON"], rtol=1e-6)
+    assert np.all(np.diff(m["best_so_far"][:, 0, 0]) >= 0)
+    assert result.best_genomes.shape == (1, 1, task.genome_size)
+    if name == "organism-disrupted":
+        assert {"term_part0", "term_part1"} <= set(m)
+        apart = evolve(task, overrides={"task.undocked": True}, **TINY).metrics
+        # undocked: modules of part 0 (3 modules) and part 1 (2) get their part's fitness
+        np.testing.assert_allclose(
+            apart["best"],
+            (3 * apart["term_part0"] + 2 * apart["term_part1"]) / 5,
+            rtol=1e-5,
+        )
+
+
+def test_distance_fitness_is_selected_by_name_and_weights():
+    snake = tiny("organism-snake")
+    distance = dataclasses.replace(snake, fitness="DISTANCE")
+    w = distance.default_params().weights
+    assert float(w["DISTANCE"]) == 1.0 and float(w["STRAIGHTON"]) == 0.0
+    w = snake.default_params().weights
+    assert float(w["STRAIGHTON"]) == 1.0 and float(w["DISTANCE"]) == 0.0
+
+
+def test_paper_defaults_and_sizes():
+    snake, quad, rand, disr = (T.get(n) for n in NAMES)
+    assert (snake.steps, quad.steps, rand.steps, disr.steps) == (800, 1000, 1000, 1000)
+    assert snake.pop_size == 10 and snake.strategy == "per-module"
+    assert (snake.generations, disr.generations, disr.undock_generation) == (30, 20, 10)
+    assert snake.genome_size == 5 * 36 and quad.genome_size == 7 * 36
+    assert snake.strategy_options["n_modules"] == 5
+    graph = dataclasses.replace(snake, encoding="graph")
+    assert graph.strategy_options["base"] == "eant"
+    assert graph.genome_size % 5 == 0
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("organism", "hexapod", "choose from"),
+        ("fitness", "SPEED", "DISTANCE"),
+        ("encoding", "cppn", "fixed"),
+        ("mode", "offline", "online"),
+        ("steps", 95, "multiple of 10"),
+    ],
+)
+def test_bad_static_choice_raises(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(T.get("organism-snake"), **{field: value})
+
+
+def test_graph_encoding_decodes_per_module_eant_genomes():
+    import jax
+
+    task = dataclasses.replace(T.get("organism-snake"), encoding="graph")
+    strategy = task.make_strategy(pop_size=4)
+    state = strategy.init(jax.random.key(0), task.strategy_defaults(strategy))
+    genomes, _ = strategy.ask(jax.random.key(1), state)
+    params = jax.vmap(task.decode)(genomes)
+    n_neurons = task.max_nodes - 5
+    assert params.w.shape == (4, 5, n_neurons, n_neurons)
+    assert params.w_in.shape == (4, 5, n_neurons, 5)
+    assert task.controller.output_idx == (0, 1, 2)
+    assert strategy.base_strategy.pop_size == 4  # 4 individuals in every module
