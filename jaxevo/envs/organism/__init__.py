@@ -11,7 +11,9 @@ installed, importing this package sets ``MUJOCO_GL=egl`` (before MuJoCo is impor
 here) so that ``jaxevo.plot.organism.render_video`` can render offscreen.
 """
 
+import contextlib
 import ctypes.util
+import io
 import os
 
 if (
@@ -20,6 +22,11 @@ if (
     and ctypes.util.find_library("EGL")
 ):
     os.environ["MUJOCO_GL"] = "egl"
+
+# MJX prints "Failed to import warp" to stdout when the optional MuJoCo Warp backend is
+# absent; jaxevo never uses it, and the line would pollute every CLI output.
+with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx  # noqa: F401
 
 from jaxevo.envs.organism.control import (  # noqa: E402
     ModuleController,
