@@ -318,8 +318,10 @@ def _add(report: Report, row: Row) -> None:
 
 def main(argv=None) -> Report:
     """Run the benchmark; returns the report (rows printed as they come)."""
-    args = arg_parser(__doc__.splitlines()[0]).parse_args(argv)
-    pops = QUICK_POPS if args.quick else FULL_POPS
+    parser = arg_parser(__doc__.splitlines()[0])
+    parser.add_argument("--pops", type=int, nargs="+", help="override populations")
+    args = parser.parse_args(argv)
+    pops = tuple(args.pops) if args.pops else (QUICK_POPS if args.quick else FULL_POPS)
     repeats = 2 if args.quick else 3
     report = Report("world2d")
     on_gpu = jax.devices()[0].platform != "cpu"
@@ -407,7 +409,7 @@ def main(argv=None) -> Report:
     )
 
     # Each robot in its own arena (arena batched along the population).
-    pop = pops[1]
+    pop = pops[min(1, len(pops) - 1)]
     arenas = jax.vmap(
         lambda k: w2.random_arena(
             k, max_walls=N_WALLS, max_cylinders=N_CYL, max_lights=N_LIGHTS
