@@ -1,17 +1,24 @@
-"""Neuron-steps per second of the four network dynamics (issue 2, "Benchmark").
+"""Neuron-steps per second of the four network dynamics (issues 2 and 9).
 
-Each jaxevo figure times one jitted program: ``vmap`` over a population of
-``rollout`` (``lax.scan`` of ``--steps`` steps, 10 neurons, 5 inputs, the same input
-sequence for everyone), returning the final states and the time-summed outputs (what
-a fitness function consumes). Neuron-steps = population x neurons x steps.
+Each jaxevo figure times one jitted program: ``vmap`` over a population of a
+``lax.scan`` of ``--steps`` ``net.step`` calls (10 neurons, 5 inputs, the same input
+sequence for everyone) that sums the outputs in its carry, as a fitness does, and
+returns the final states and the sums. Neuron-steps = population x neurons x steps.
+One extra row times ``nets.rollout`` (every step's outputs kept, then summed) for the
+CTRNN at pop 1000. Every row's note adds the rate from the process CPU time (the
+code's own cost; on a shared, loaded CPU the wall time also measures the neighbours),
+the peer's CPU-time rate and the CPU-time ratio, and the FLOP/s of the weight products
+alone (2 flops per link) for comparison with the roofline rows: a dense float32
+matmul (jax and NumPy) and the jax streaming bandwidth of this device.
 
 Peers, in the same run and on the same sizes:
 - neat-python 2.0.0 on CPU (pure Python, one individual at a time): ``neat.ctrnn``
   for the CTRNN, ``neat.iznn`` for Izhikevich (same scheme as ours), and
   ``neat.nn.RecurrentNetwork`` for the additive net (same discrete-time update). A
-  few individuals are timed and the rate (sequential, so independent of the
-  population) is reported per neuron-step. neat's CTRNN integrates its own form,
-  ``tau dy/dt = -y + f(b + sum w y)``, at equal size and connectivity.
+  few individuals are timed and the rate per neuron-step reported: it is sequential,
+  so the same at any population, which makes the comparison at pop 10k-100k fair.
+  neat's CTRNN integrates its own form, ``tau dy/dt = -y + f(b + sum w y)``, with the
+  same links (15 per neuron) and one Euler step of dt = 1 per ``advance`` call.
 - the PNN has no neat-python counterpart: its peer is a NumPy implementation
   vectorised over the population (float32, CPU), timed at min(pop, 10000).
 - with ``--neat-gpu-path DIR`` (a copy of ``neat/gpu`` from neat-python's repository,
@@ -19,6 +26,10 @@ Peers, in the same run and on the same sizes:
   ``evaluate_ctrnn_batch`` / ``evaluate_iznn_batch`` on the same population (their
   call includes host-device copies of parameters, inputs and the output trajectory,
   as in neat's own use). Skipped cleanly when CuPy or the path is missing.
+
+Targets (issue 9) on the CTRNN and Izhikevich rows: >= 1000x neat-python's CPU path
+and >= 100x its CuPy evaluators. Populations: 1, 1000, 10000 (``--quick``) and
+100000 (full run, meant for the GPU).
 
 Neurons: CTRNN / Izhikevich 10 neurons with 5 external inputs; PNN 10 neurons in all
 (5 sensory + bias + 4); additive 5 input buffers + 10 computed nodes.
@@ -40,10 +51,26 @@ import numpy as np
 from jaxevo import nets
 
 try:
-    from bench.common import Report, Row, arg_parser, finish, time_call
+    from bench.common import (
+        Report,
+        Row,
+        arg_parser,
+        cpu_load_note,
+        cpu_seconds_per_call,
+        finish,
+        time_call,
+    )
 except ImportError:  # run as a script: python bench/nets.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from bench.common import Report, Row, arg_parser, finish, time_call
+    from bench.common import (
+        Report,
+        Row,
+        arg_parser,
+        cpu_load_note,
+        cpu_seconds_per_call,
+        finish,
+        time_call,
+    )
 
 N_NEURONS = 10
 N_INPUTS = 5
@@ -76,18 +103,49 @@ def population_params(net, pop: int):
     return jax.jit(jax.vmap(net.random_params))(keys), keys
 
 
-def jaxevo_rate(net, pop: int, inputs: np.ndarray) -> tuple[float, float]:
-    """(neuron-steps/s, compile+first-call seconds) of a population rollout."""
+def population_rollout(net, trajectory: bool = False):
+    """jitted ``(params, keys, xs) -> (final states, time-summed outputs)``, vmapped.
 
-    def one(params, key, xs):
+    Default: a ``lax.scan`` of ``net.step`` that sums the outputs in its carry, the
+    loop a task's fitness runs. ``trajectory=True``: ``nets.rollout``, which returns
+    every step's outputs (T, pop, N), summed afterwards.
+    """
+
+    def summed(params, key, xs):
+        def body(carry, x):
+            state, total = carry
+            state, out = net.step(params, state, x)
+            return (state, total + out), None
+
+        start = (net.init(params, key), jnp.zeros((net.n_neurons,), jnp.float32))
+        return jax.lax.scan(body, start, xs)[0]
+
+    def full(params, key, xs):
         state, outs = nets.rollout(net, params, key, xs)
         return state, outs.sum(axis=0)
 
-    run = jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+    return jax.jit(jax.vmap(full if trajectory else summed, in_axes=(0, 0, None)))
+
+
+def jaxevo_rate(
+    net, pop: int, inputs: np.ndarray, trajectory: bool = False
+) -> dict[str, float]:
+    """Wall and process-CPU-time neuron-steps/s of a population rollout and its
+    compile + first call seconds."""
+    run = population_rollout(net, trajectory)
     params, keys = population_params(net, pop)
     xs = jnp.asarray(inputs)
+    work = pop * N_NEURONS * len(inputs)
     first, seconds = time_call(lambda: run(params, keys, xs))
-    return pop * N_NEURONS * len(inputs) / seconds, first
+    cpu = cpu_seconds_per_call(lambda: run(params, keys, xs))
+    return {"rate": work / seconds, "cpu_rate": work / cpu, "first": first}
+
+
+def matvec_flop(name: str) -> int:
+    """Multiply-add flops per neuron-step of the weight products alone (2 per link):
+    15 links per neuron (10 recurrent + 5 inputs) for CTRNN, Izhikevich and the
+    additive net, 10 for the PNN (plus its 10 Hebbian updates, not counted)."""
+    return 2 * (N_NEURONS if name == "pnn" else N_NEURONS + N_INPUTS)
 
 
 def _numpy_params(net, n: int):
@@ -95,17 +153,18 @@ def _numpy_params(net, n: int):
     return jax.tree.map(lambda x: np.asarray(x, np.float64), params)
 
 
-def _timed(fn, neuron_steps: int) -> float:
-    """Best of 3 wall-clock rates of a host-side loop."""
-    best = math.inf
+def _timed(fn, neuron_steps: int) -> tuple[float, float]:
+    """Best of 3 (wall-clock, process-CPU-time) rates of a host-side loop."""
+    best, best_cpu = math.inf, math.inf
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         best = min(best, time.perf_counter() - t0)
-    return neuron_steps / best
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return neuron_steps / best, neuron_steps / best_cpu
 
 
-def neat_ctrnn_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> float:
+def neat_ctrnn_rate(net, inputs: np.ndarray, n_individuals: int = 3):
     """neat.ctrnn.CTRNN of the same size (10 neurons x 15 links), dt = 1."""
     from neat.activations import sigmoid_activation
     from neat.aggregations import sum_aggregation
@@ -135,7 +194,7 @@ def neat_ctrnn_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> float:
     return _timed(run, n_individuals * N_NEURONS * len(inputs))
 
 
-def neat_iznn_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> float:
+def neat_iznn_rate(net, inputs: np.ndarray, n_individuals: int = 3):
     """neat.iznn.IZNN of the same size (10 neurons x 15 links), dt = 1 ms."""
     from neat.iznn import IZNN, IZNeuron
 
@@ -164,7 +223,7 @@ def neat_iznn_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> float:
     return _timed(run, n_individuals * N_NEURONS * len(inputs))
 
 
-def neat_recurrent_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> float:
+def neat_recurrent_rate(net, inputs: np.ndarray, n_individuals: int = 3):
     """neat.nn.RecurrentNetwork with 10 tanh nodes over 15 sources (additive net)."""
     from neat.activations import tanh_activation
     from neat.aggregations import sum_aggregation
@@ -194,7 +253,7 @@ def neat_recurrent_rate(net, inputs: np.ndarray, n_individuals: int = 3) -> floa
     return _timed(run, n_individuals * N_NEURONS * len(inputs))
 
 
-def numpy_pnn_rate(net, pop: int, inputs: np.ndarray) -> float:
+def numpy_pnn_rate(net, pop: int, inputs: np.ndarray):
     """Population-vectorised NumPy PNN (float32): eq. 3 + the four Hebb rules."""
     pop = min(pop, 10_000)
     p = jax.tree.map(lambda x: np.asarray(x), population_params(net, pop)[0])
@@ -330,8 +389,53 @@ NEAT_CPU = {
 }
 
 
+def roofline(quick: bool) -> list[Row]:
+    """Reference ceilings of this device: dense float32 matmul (jax and NumPy) and
+    streaming bandwidth (jax ``a * x + b`` over 64 MiB, read + write counted)."""
+    n = 1024 if quick else 4096
+    rng = np.random.default_rng(0)
+    a_np = rng.standard_normal((n, n)).astype(np.float32)
+    a = jnp.asarray(a_np)
+    matmul = jax.jit(lambda x: x @ x)
+    _, seconds = time_call(lambda: matmul(a))
+    rows = [
+        Row(
+            f"roofline: jax float32 matmul {n}^2",
+            2 * n**3 / seconds / 1e9,
+            unit="GFLOP/s",
+        )
+    ]
+    if jax.devices()[0].platform == "cpu":
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            a_np @ a_np
+            best = min(best, time.perf_counter() - t0)
+        rows.append(
+            Row(
+                f"roofline: NumPy float32 matmul {n}^2",
+                2 * n**3 / best / 1e9,
+                unit="GFLOP/s",
+            )
+        )
+    x = jnp.asarray(rng.standard_normal(16 * 2**20).astype(np.float32))
+    axpb = jax.jit(lambda v: 1.5 * v + 0.5)
+    _, seconds = time_call(lambda: axpb(x))
+    rows.append(
+        Row(
+            "roofline: jax stream a*x+b, 64 MiB",
+            2 * x.nbytes / seconds / 1e9,
+            unit="GB/s",
+        )
+    )
+    return rows
+
+
+TARGETS = {"cpu": (">= 1000x neat CPU", 1000.0), "gpu": (">= 100x neat/gpu", 100.0)}
+
+
 def main(argv: list[str] | None = None) -> Report:
-    """Run the benchmark; ``--quick`` uses populations 1 and 1000 only."""
+    """Run the benchmark (``--quick``: populations 1, 1000 and 10000, small roofline)."""
     parser = arg_parser(__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100, help="rollout length")
     parser.add_argument(
@@ -340,34 +444,73 @@ def main(argv: list[str] | None = None) -> Report:
         help="folder holding neat-python's neat/gpu (or its parent) for the CuPy peer",
     )
     args = parser.parse_args(argv)
-    pops = (1, 1000) if args.quick else (1, 1000, 100_000)
+    pops = (1, 1000, 10_000) if args.quick else (1, 1000, 10_000, 100_000)
     report = Report(name="nets")
     gpu_backend, gpu_reason = load_neat_gpu(args.neat_gpu_path)
     has_neat = importlib.util.find_spec("neat") is not None
+    for row in roofline(args.quick):
+        report.add(row)
     for name, net in make_nets().items():
         inputs = bench_inputs(args.steps, input_scale(name))
-        peer_name, peer = "", None
+        peer_name, peer, peer_cpu = "", None, None
         if name in NEAT_CPU and has_neat:
             peer_name, rate_fn = NEAT_CPU[name]
-            peer = rate_fn(net, inputs)
+            peer, peer_cpu = rate_fn(net, inputs)
         for pop in pops:
-            rate, first = jaxevo_rate(net, pop, inputs)
-            note = f"compile+first call {first:.2f} s"
-            row_peer, row_peer_name = peer, peer_name
+            measured = jaxevo_rate(net, pop, inputs)
+            rate = measured["rate"]
+            note = (
+                f"compile+first call {measured['first']:.2f} s; process CPU time: "
+                f"{measured['cpu_rate']:.3g} neuron-steps/s"
+            )
+            row_peer, row_peer_name, row_peer_cpu = peer, peer_name, peer_cpu
+            target, met = "", None
             if name == "pnn":
                 row_peer_name = "NumPy vectorised over the population (CPU)"
-                row_peer = numpy_pnn_rate(net, pop, inputs)
+                row_peer, row_peer_cpu = numpy_pnn_rate(net, pop, inputs)
                 if pop > 10_000:
                     note += "; NumPy peer timed at pop 10000"
             elif name in NEAT_CPU and not has_neat:
                 note += "; neat-python not installed, no peer"
             elif name in NEAT_CPU:
-                note += "; neat rate is per individual, sequential (3 timed)"
+                note += (
+                    "; neat timed on 3 individuals, one after another: its cost per "
+                    "neuron-step does not depend on the population, so the rate "
+                    "holds at any pop"
+                )
+            if row_peer_cpu:
+                note += (
+                    f"; peer CPU time {row_peer_cpu:.3g}, CPU-time ratio "
+                    f"{measured['cpu_rate'] / row_peer_cpu:.3g}x ({cpu_load_note()})"
+                )
+            note += (
+                f"; weight products alone: "
+                f"{matvec_flop(name) * measured['cpu_rate'] / 1e9:.3g} GFLOP/s "
+                "per CPU-second"
+            )
+            if name in ("ctrnn", "izhikevich") and row_peer:
+                target, bound = TARGETS["cpu"]
+                met = rate / row_peer >= bound
             figure = f"{name} pop={pop} {N_NEURONS} neurons x {args.steps} steps"
-            report.add(Row(figure, rate, row_peer, row_peer_name, UNIT, note=note))
+            report.add(
+                Row(figure, rate, row_peer, row_peer_name, UNIT, target, met, note)
+            )
+            if name == "ctrnn" and pop == 1000:
+                full = jaxevo_rate(net, pop, inputs, trajectory=True)
+                report.add(
+                    Row(
+                        figure + " via nets.rollout (every step's outputs kept)",
+                        full["rate"],
+                        row_peer,
+                        row_peer_name,
+                        UNIT,
+                        note=f"process CPU time: {full['cpu_rate']:.3g} neuron-steps/s",
+                    )
+                )
             if name in ("ctrnn", "izhikevich"):
                 if gpu_backend is not None:
                     gpu = neat_gpu_rate(gpu_backend, name, net, pop, inputs)
+                    target, bound = TARGETS["gpu"]
                     report.add(
                         Row(
                             figure + " vs neat/gpu",
@@ -375,6 +518,8 @@ def main(argv: list[str] | None = None) -> Report:
                             gpu,
                             "neat-python neat/gpu CuPy (incl. host-device copies)",
                             UNIT,
+                            target,
+                            rate / gpu >= bound,
                         )
                     )
                 elif pop == pops[-1] and args.neat_gpu_path:

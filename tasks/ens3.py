@@ -317,7 +317,10 @@ class Ens3ObstacleAvoidance(Task):
         out_idx = jnp.asarray(output_indices(spec, "additive"), jnp.int32)
         k_level, k_reset, k_obs, k_steps = jax.random.split(key, 4)
         level = jax.random.randint(k_level, (), 0, params.level + 1)
-        arena = jax.tree.map(lambda x: x[level], params.env.arena)
+        arena = jax.tree.map(
+            lambda x: jax.lax.dynamic_index_in_dim(x, level, keepdims=False),
+            params.env.arena,
+        )
         arena = arena.replace(light_on=arena.light_on & params.lights_on)
         wp = params.env.replace(arena=arena)
         state = world.reset(k_reset, wp)

@@ -522,18 +522,20 @@ class RLTask(Paper002Task):
             arena=self.trial_arena(side, env), robot=env.robot, sensors=env.sensors
         )
         state = reset(trial_keys[0], world, self.motion_config)
-        inputs = self.sense(keys[0], xi[0], state, world, env)
 
+        # Step t reads the sensors with row t of the draws and moves with row t + 1:
+        # the sensor read is traced once (compile time), the last row's read, which
+        # no step would use, is never made.
         def body(carry, draws):
-            keys, xi = draws
-            state, net_state, inputs = carry
+            sense_keys, xi, move_key = draws
+            state, net_state = carry
+            inputs = self.sense(sense_keys, xi, state, world, env)
             net_state, out = net.step(net_params, net_state, inputs)
             motor = out[-self.n_motors :]
             state, _, info = step(
-                keys[1], state, self._wheels(motor), world, self.motion_config
+                move_key, state, self._wheels(motor), world, self.motion_config
             )
             on_reward = info.in_rect_zone[side]
-            new_inputs = self.sense(keys, xi, state, world, env)
             rec = {"on_reward": on_reward}
             if record:
                 rec.update(
@@ -542,10 +544,10 @@ class RLTask(Paper002Task):
                     activations=out,
                     motor=motor,
                 )
-            return (state, net_state, new_inputs), rec
+            return (state, net_state), rec
 
-        carry = (state, net_state, inputs)
-        (_, net_state, _), recs = jax.lax.scan(body, carry, (keys[1:], xi[1:]))
+        rows = (keys[:-1], xi[:-1], keys[1:, 1])
+        (_, net_state), recs = jax.lax.scan(body, (state, net_state), rows)
         return net_state, recs
 
     def epoch(self, key, net, net_params, params: Paper002Params, record=False):
@@ -757,27 +759,28 @@ class LightSwitchTask(Paper002Task):
         )
         state = reset(draws.trial[1], world_vis, self.motion_config)
         keys, xi = draws.world, draws.xi
-        inputs = self.sense(keys[0], xi[0], state, world_ir, world_vis, env)
 
+        # Step t reads the sensors with row t of the draws and moves with row t + 1
+        # (the sensor read is traced once; see RLTask._trial).
         def body(carry, draws):
-            keys, xi = draws
-            state, net_state, inputs = carry
+            sense_keys, xi, move_key = draws
+            state, net_state = carry
+            inputs = self.sense(sense_keys, xi, state, world_ir, world_vis, env)
             net_state, out = net.step(net_params, net_state, inputs)
             motor = out[-self.n_motors :]
             state, _, info = step(
-                keys[2], state, self._wheels(motor), world_vis, self.motion_config
+                move_key, state, self._wheels(motor), world_vis, self.motion_config
             )
             light_on = state.light_on | info.in_rect_zone[1]
             state = state.replace(light_on=light_on)
             lit_area = info.in_rect_zone[0] & light_on[0]
-            new_inputs = self.sense(keys, xi, state, world_ir, world_vis, env)
             rec = {"lit_area": lit_area, "light_on": light_on[0]}
             if record:
                 rec.update(pose=info.pose, sensors=inputs, activations=out, motor=motor)
-            return (state, net_state, new_inputs), rec
+            return (state, net_state), rec
 
-        carry = (state, net_state, inputs)
-        (_, net_state, _), recs = jax.lax.scan(body, carry, (keys[1:], xi[1:]))
+        rows = (keys[:-1], xi[:-1], keys[1:, 2])
+        (_, net_state), recs = jax.lax.scan(body, (state, net_state), rows)
         if record:
             a = world_ir.arena
             for name, value in (

@@ -21,9 +21,17 @@ STATE_BOUND = 1e15
 
 
 def saturate(x: jax.Array, bound: float = STATE_BOUND) -> jax.Array:
-    """Clip ``x`` to ``[-bound, bound]``; NaN -> 0, +-Inf -> +-bound."""
-    x = jnp.nan_to_num(x, nan=0.0, posinf=bound, neginf=-bound)
-    return jnp.clip(x, -bound, bound)
+    """Clip ``x`` to ``[-bound, bound]``; NaN -> 0, +-Inf -> +-bound.
+
+    One compare and one select on top of the clip (``jnp.nan_to_num`` then a clip
+    costs three of each): the clip already maps +-Inf to +-bound.
+    """
+    return jnp.where(jnp.isnan(x), jnp.float32(0.0), jnp.clip(x, -bound, bound))
+
+
+def clip_finite(x: jax.Array, low: float, high: float) -> jax.Array:
+    """Clip ``x`` to ``[low, high]``; NaN -> ``low`` (+-Inf land on the bounds)."""
+    return jnp.where(jnp.isnan(x), jnp.float32(low), jnp.clip(x, low, high))
 
 
 def check_size(owner: str, name: str, value: object, minimum: int) -> None:

@@ -19,7 +19,11 @@ Outside that regime the state oscillates with growing amplitude; it then saturat
 ``+-STATE_BOUND`` instead of overflowing, so no NaN/Inf ever appears.
 
 The step returns the activations ``A(n + 1) = sigma(y(n + 1) - theta)`` of the updated
-state; ``state.y`` holds the potentials. ``w[i, j]`` is the weight from neuron j to i.
+state; ``state.y`` holds the potentials and ``state.a`` their activations ``A(n)``,
+kept so that each step evaluates the sigmoid once (it is the step's output and the
+next step's recurrent input; recomputing it cost ~30% of a population step on CPU).
+``init`` sets both; code that edits ``y`` by hand must reset ``a`` with
+``state_from_potentials``. ``w[i, j]`` is the weight from neuron j to i.
 """
 
 from __future__ import annotations
@@ -56,9 +60,10 @@ class CTRNNParams:
 
 @struct.dataclass
 class CTRNNState:
-    """Neuron potentials ``y`` (N,)."""
+    """Neuron potentials ``y`` (N,) and their activations ``a = A(y)`` (N,)."""
 
     y: jax.Array
+    a: jax.Array
 
 
 @dataclass(frozen=True)
@@ -123,7 +128,13 @@ class CTRNN:
     def init(self, params: CTRNNParams, key: jax.Array) -> CTRNNState:
         """``y(0) = 0`` (the key is unused: the CTRNN start state is deterministic)."""
         del key
-        return CTRNNState(y=jnp.zeros_like(jnp.asarray(params.tau, jnp.float32)))
+        y = jnp.zeros_like(jnp.asarray(params.tau, jnp.float32))
+        return self.state_from_potentials(params, y)
+
+    def state_from_potentials(self, params: CTRNNParams, y: jax.Array) -> CTRNNState:
+        """The state with potentials ``y`` and their activations."""
+        y = jnp.asarray(y, jnp.float32)
+        return CTRNNState(y=y, a=self.activation(params, y))
 
     def activation(self, params: CTRNNParams, y: jax.Array) -> jax.Array:
         """Firing rates A of potentials y for this spec's variant."""
@@ -137,9 +148,10 @@ class CTRNN:
         """One forward-Euler step of length ``dt``; returns (state, A of the new state)."""
         self._check(params, state, inputs)
         y = state.y
-        drive = params.w @ self.activation(params, y) + params.w_in @ inputs
+        drive = params.w @ state.a + params.w_in @ inputs
         y = saturate(y + self.dt / params.tau * (-y + saturate(drive)))
-        return CTRNNState(y=y), self.activation(params, y)
+        a = self.activation(params, y)
+        return CTRNNState(y=y, a=a), a
 
     def _check(self, params: CTRNNParams, state: CTRNNState, inputs: jax.Array) -> None:
         n, i = self.n_neurons, self.n_inputs
@@ -152,4 +164,5 @@ class CTRNN:
         ):
             check_shape("CTRNN", f"params.{name}", getattr(params, name), shape)
         check_shape("CTRNN", "state.y", state.y, (n,))
+        check_shape("CTRNN", "state.a", state.a, (n,))
         check_shape("CTRNN", "inputs", inputs, (i,))

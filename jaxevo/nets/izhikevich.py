@@ -60,6 +60,7 @@ from jaxevo.nets._common import (
     check_range,
     check_shape,
     check_size,
+    clip_finite,
     full,
     saturate,
     uniform_fields,
@@ -100,10 +101,6 @@ class IzhikevichState:
     v: jax.Array
     u: jax.Array
     spikes: jax.Array
-
-
-def _clip(x: jax.Array, low: float, high: float) -> jax.Array:
-    return jnp.clip(jnp.nan_to_num(x, nan=low, posinf=high, neginf=low), low, high)
 
 
 @dataclass(frozen=True)
@@ -211,8 +208,8 @@ class Izhikevich:
     def init(self, params: IzhikevichParams, key: jax.Array) -> IzhikevichState:
         """``v = c``, ``u = b * c``, no spikes (the key is unused)."""
         del key
-        v = _clip(jnp.asarray(params.c, jnp.float32), V_MIN, V_PEAK)
-        u = _clip(params.b * v, -U_BOUND, U_BOUND)
+        v = clip_finite(jnp.asarray(params.c, jnp.float32), V_MIN, V_PEAK)
+        u = clip_finite(params.b * v, -U_BOUND, U_BOUND)
         return IzhikevichState(v=v, u=u, spikes=jnp.zeros_like(v))
 
     def step(
@@ -228,11 +225,11 @@ class Izhikevich:
         v, u = state.v, state.u
         for _ in range(2):
             dv = 0.04 * v * v + 5.0 * v + 140.0 - u + current
-            v = _clip(v + half * dv, V_MIN, v_max)
-        u = _clip(u + self.dt * params.a * (params.b * v - u), -U_BOUND, U_BOUND)
+            v = clip_finite(v + half * dv, V_MIN, v_max)
+        u = clip_finite(u + self.dt * params.a * (params.b * v - u), -U_BOUND, U_BOUND)
         fired = v >= V_PEAK
-        v = _clip(jnp.where(fired, params.c, v), V_MIN, V_PEAK)
-        u = _clip(jnp.where(fired, u + params.d, u), -U_BOUND, U_BOUND)
+        v = clip_finite(jnp.where(fired, params.c, v), V_MIN, V_PEAK)
+        u = clip_finite(jnp.where(fired, u + params.d, u), -U_BOUND, U_BOUND)
         spikes = fired.astype(jnp.float32)
         return IzhikevichState(v=v, u=u, spikes=spikes), spikes
 

@@ -70,6 +70,25 @@ def test_initial_state_is_zero_and_outputs_are_activations():
     new, out = jitted(net, "step")(params, state, jnp.zeros(2))
     expected = jax.nn.sigmoid(new.y - params.theta)
     np.testing.assert_allclose(np.asarray(out), np.asarray(expected), rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(new.a), np.asarray(out))
+
+
+@pytest.mark.parametrize("variant", ["paper", "beer"])
+def test_state_keeps_the_activation_of_its_potentials(variant):
+    """state.a caches A(y): equal to the activation recomputed from state.y at every
+    step (float32, rtol 1e-6), and ``state_from_potentials`` rebuilds it."""
+    net = nets.CTRNN(5, 6, variant=variant, gain_range=(0.5, 2.0))
+    params = random_params(net, 3)
+    inputs = np.random.default_rng(3).uniform(0, 1, (50, 6)).astype(np.float32)
+    init, states, acts = trajectory(net, params, None, inputs, with_init=True)
+    recomputed = jax.vmap(lambda y: net.activation(params, y))(states.y)
+    np.testing.assert_allclose(np.asarray(states.a), np.asarray(recomputed), rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(states.a), np.asarray(acts))
+    np.testing.assert_allclose(
+        np.asarray(init.a), np.asarray(net.activation(params, jnp.zeros(5))), rtol=1e-6
+    )
+    rebuilt = net.state_from_potentials(params, states.y[10])
+    np.testing.assert_allclose(np.asarray(rebuilt.a), np.asarray(acts[10]), rtol=1e-6)
 
 
 def test_unstable_step_saturates_instead_of_overflowing():
