@@ -1,10 +1,14 @@
-"""Analysis of evolved behaviour: classifying trajectories and sensor traces.
+"""Analysis of evolved controllers: behaviour, exports, activity and lesions (issue 10).
 
-``behaviour`` measures, per trial, the movement type and whether a robot avoids
-collisions, finds food and avoids lights, and prints paper 001's tables 1-2 per
-generation.
+- ``behaviour``: per trial, the movement type and whether a robot avoids collisions,
+  finds food and avoids lights; paper 001's tables 1-2 per generation.
+- ``export``: genomes and networks to JSON and back; any network as pure-NumPy code.
+- ``activity``: a network's states (potentials, spikes, PNN weights) over a rollout,
+  open loop (``record``) or inside a task (``tap``).
+- ``lesion``: remove a neuron or a link, re-evaluate through a task, tabulate the drops.
 """
 
+from jaxevo.analysis.activity import Tapped, record, state_fields, tap
 from jaxevo.analysis.behaviour import (
     DEFAULT_THRESHOLDS,
     MOVEMENTS,
@@ -20,19 +24,89 @@ from jaxevo.analysis.behaviour import (
     robot_limits,
     summarize,
 )
+from jaxevo.analysis.export import (
+    NumpyNet,
+    genome_from_dict,
+    genome_from_json,
+    genome_to_dict,
+    genome_to_json,
+    load_net,
+    load_numpy_module,
+    net_from_dict,
+    net_from_json,
+    net_to_dict,
+    net_to_json,
+    numpy_net,
+    numpy_source,
+    save_net,
+    state_to_numpy,
+    write_numpy_module,
+)
+from jaxevo.analysis.lesion import (
+    INTACT,
+    Lesion,
+    LesionResult,
+    apply_graph_lesion,
+    apply_lesion,
+    graph_lesion_study,
+    graph_link_lesions,
+    graph_unit_lesions,
+    graph_units,
+    lesion_study,
+    lesioned,
+    link_lesions,
+    unit_lesions,
+    units,
+    weight_matrix,
+)
 
 __all__ = [
     "DEFAULT_THRESHOLDS",
+    "INTACT",
     "MOVEMENTS",
     "PAPER_WORDS",
     "TABLE_COLUMNS",
     "BehaviourStats",
+    "Lesion",
+    "LesionResult",
+    "NumpyNet",
+    "Tapped",
     "Thresholds",
+    "apply_graph_lesion",
+    "apply_lesion",
     "behaviour_stats",
     "behaviour_table",
     "classify",
+    "genome_from_dict",
+    "genome_from_json",
+    "genome_to_dict",
+    "genome_to_json",
+    "graph_lesion_study",
+    "graph_link_lesions",
+    "graph_unit_lesions",
+    "graph_units",
+    "lesion_study",
+    "lesioned",
+    "link_lesions",
+    "load_net",
+    "load_numpy_module",
     "movement",
+    "net_from_dict",
+    "net_from_json",
+    "net_to_dict",
+    "net_to_json",
+    "numpy_net",
+    "numpy_source",
     "print_behaviour_table",
+    "record",
     "robot_limits",
+    "save_net",
+    "state_fields",
+    "state_to_numpy",
     "summarize",
+    "tap",
+    "unit_lesions",
+    "units",
+    "weight_matrix",
+    "write_numpy_module",
 ]

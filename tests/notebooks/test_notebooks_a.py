@@ -1,0 +1,27 @@
+"""Notebooks 01-03 run top to bottom in small mode (see ``helpers``); 04-07 are in
+``test_notebooks_b.py``, so that ``pytest -n 2 --dist loadfile`` gives the two workers
+about the same compile work (02 and 04 are the heaviest)."""
+
+import pytest
+
+from tests.notebooks.helpers import check_notebook
+
+EXPECTED = {
+    "01_quickstart.ipynb": (
+        ["best.gif", "network.png", "best_net.json", "best_controller.py"],
+        ["imports only numpy", "largest difference from the JAX activations"],
+    ),
+    "02_ctrnn_vs_pnn.ipynb": (
+        ["fitness.png", "c3.png", "pnn_activity.png"],
+        ["black", "random", "plastic synapses"],
+    ),
+    "03_foraging.ipynb": (
+        ["fitness.png", "foraging-recurrent/generation_test.jsonl"],
+        ["Avoiding collisions", "replication 0:"],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_notebook_runs(name, tmp_path, monkeypatch):
+    check_notebook(name, *EXPECTED[name], tmp_path, monkeypatch)

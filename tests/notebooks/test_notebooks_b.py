@@ -1,0 +1,38 @@
+"""Notebooks 04-07 run top to bottom in small mode (see ``helpers``)."""
+
+import pytest
+
+from tests.notebooks.helpers import check_notebook
+
+EXPECTED = {
+    "04_structure.ipynb": (
+        ["a1_size.png", "a1_network_0.png", "a2_seed.png", "a2_best.png"],
+        ["intact", "A2 best fitness"],
+    ),
+    "05_spiking_sine.ipynb": (
+        ["snn-sine_decoded.png", "snn-sine_activity.png", "snn-sine_network.png"],
+        ["snn-sine: best", "intact"],
+    ),
+    "06_organisms.ipynb": (
+        [
+            "organism-snake/tracking.png",
+            "organism-snake/joints.png",
+            "organism-snake/fitness_modules.png",
+        ],
+        ["STRAIGHTON"],
+    ),
+    "07_sweeps.ipynb": (["sweep_heatmap.png"], ["best sweep point"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_notebook_runs(name, tmp_path, monkeypatch):
+    check_notebook(name, *EXPECTED[name], tmp_path, monkeypatch)
+
+
+def test_every_notebook_is_tested():
+    from tests.notebooks import test_notebooks_a
+    from tests.notebooks.helpers import NOTEBOOKS
+
+    tested = set(EXPECTED) | set(test_notebooks_a.EXPECTED)
+    assert {p.name for p in NOTEBOOKS.glob("*.ipynb")} == tested
