@@ -1,12 +1,19 @@
 """Checkpoints that survive SIGKILL: msgpack (no pickle), checksummed, written atomically.
 
-A checkpoint file is a msgpack map ``{"magic", "version", "sha256", "payload"}`` whose
-payload (``flax.serialization.msgpack_serialize``) holds a pytree's leaves, free-shaped
-named arrays (e.g. metrics so far) and a JSON metadata string. Files are written to a
-temporary name, fsynced and renamed, so a reader sees either the old or the new file,
-never half of one; the SHA-256 of the payload is verified on load. ``save_rotating`` keeps
-``latest`` and ``previous``; ``load_latest`` falls back to ``previous`` when ``latest`` is
-missing or corrupt, and names every file it rejected.
+A checkpoint file is a msgpack map ``{"magic", "version", "jaxevo_version", "sha256",
+"payload"}`` whose payload (``flax.serialization.msgpack_serialize``) holds a pytree's
+leaves, free-shaped named arrays (e.g. metrics so far) and a JSON metadata string. Files
+are written to a temporary name, fsynced and renamed, so a reader sees either the old or
+the new file, never half of one; the SHA-256 of the header fields and the payload is
+verified on load, so any flipped byte is detected. Nothing
+here executes code: msgpack maps, raw array bytes and JSON only (no pickle).
+``save_rotating`` keeps ``latest`` and ``previous``; ``load_latest`` falls back to
+``previous`` when ``latest`` is missing or corrupt, and names every file it rejected.
+
+``version`` is the file format: this jaxevo writes ``VERSION`` and reads
+``MIN_VERSION .. VERSION``; a file of another format is refused with the jaxevo version
+that reads it. Format 1 (jaxevo 0.1.0 before issue 11) hashed the payload only; format 2
+also hashes magic, format and writer version.
 """
 
 from __future__ import annotations
@@ -23,10 +30,12 @@ import msgpack
 import numpy as np
 from flax import serialization
 
+import jaxevo
 from jaxevo.types import PyTree
 
 MAGIC = "jaxevo-checkpoint"
-VERSION = 1
+VERSION = 2  # checkpoint file format written here
+MIN_VERSION = 1  # oldest format this jaxevo still reads
 LATEST = "latest.msgpack"
 PREVIOUS = "previous.msgpack"
 TMP_MARK = ".tmp-"
@@ -112,10 +121,51 @@ def encode(
         {
             "magic": MAGIC,
             "version": VERSION,
-            "sha256": hashlib.sha256(payload).hexdigest(),
+            "jaxevo_version": jaxevo.__version__,
+            "sha256": digest(VERSION, jaxevo.__version__, payload),
             "payload": payload,
         },
         use_bin_type=True,
+    )
+
+
+def digest(version: int, writer: str, payload: bytes) -> str:
+    """Hex SHA-256 stored in a checkpoint of format ``version``: of the payload alone
+    (format 1) or of magic, format, writer version and payload (format >= 2)."""
+    sha = hashlib.sha256()
+    if version >= 2:
+        sha.update(f"{MAGIC}\0{version}\0{writer}\0".encode())
+    sha.update(payload)
+    return sha.hexdigest()
+
+
+def format_message(
+    what: str, kind: str, found: Any, writer: Any, low: int, high: int
+) -> str | None:
+    """The one-line refusal of a file whose format this jaxevo does not read, or None.
+
+    Args:
+        what: the file, as named in the message.
+        kind: "checkpoint" or "run".
+        found: the format number recorded in the file.
+        writer: the jaxevo version recorded in the file (or None).
+        low, high: the formats this jaxevo reads.
+    """
+    writer = writer if isinstance(writer, str) and writer else "unknown"
+    if isinstance(found, bool) or not isinstance(found, int):
+        return f"{what} records no valid {kind} format ({found!r}): it is corrupt"
+    if low <= found <= high:
+        return None
+    head = f"{what} was written by jaxevo {writer} ({kind} format {found}); "
+    if found > high:
+        return (
+            head + f"this jaxevo {jaxevo.__version__} reads {kind} format <= {high}: "
+            "upgrade with pip install -U jaxevo"
+        )
+    pin = f"pip install jaxevo=={writer}" if writer != "unknown" else "an older jaxevo"
+    return (
+        head + f"this jaxevo {jaxevo.__version__} reads {kind} formats {low}..{high}: "
+        f"read it with {pin}"
     )
 
 
@@ -127,15 +177,22 @@ def decode(data: bytes, template: PyTree, *, name: str = "checkpoint") -> Checkp
         raise CheckpointError(f"{name} is corrupt (not msgpack: {err})") from err
     if not isinstance(outer, dict) or outer.get("magic") != MAGIC:
         raise CheckpointError(f"{name} is not a jaxevo checkpoint")
-    if outer.get("version") != VERSION:
-        raise CheckpointError(
-            f"{name} has checkpoint format {outer.get('version')!r}; this jaxevo reads "
-            f"format {VERSION}: use the jaxevo version that wrote it"
-        )
-    payload = outer.get("payload", b"")
-    if hashlib.sha256(payload).hexdigest() != outer.get("sha256"):
+    refusal = format_message(
+        name,
+        "checkpoint",
+        outer.get("version"),
+        outer.get("jaxevo_version"),
+        MIN_VERSION,
+        VERSION,
+    )
+    if refusal:
+        raise CheckpointError(refusal)
+    payload, writer = outer.get("payload"), outer.get("jaxevo_version", "")
+    if not isinstance(payload, bytes) or not isinstance(writer, str):
+        raise CheckpointError(f"{name} is corrupt (bad header)")
+    if digest(outer["version"], writer, payload) != outer.get("sha256"):
         raise CheckpointError(f"{name} is corrupt (checksum mismatch)")
-    content = serialization.msgpack_restore(payload)
+    content = _restore_content(payload, name)
     template_leaves, treedef = jax.tree_util.tree_flatten(template)
     stored = content["leaves"]
     if len(stored) != len(template_leaves):
@@ -160,9 +217,36 @@ def decode(data: bytes, template: PyTree, *, name: str = "checkpoint") -> Checkp
     return Checkpoint(
         jax.tree_util.tree_unflatten(treedef, leaves),
         arrays,
-        json.loads(content["meta"]),
+        content["meta"],
         Path(name),
     )
+
+
+def _restore_content(payload: bytes, name: str) -> dict[str, Any]:
+    """The payload's leaves, arrays and metadata, checked for the expected layout.
+
+    The checksum only proves the bytes are the ones written; this also refuses a
+    well-formed file of another layout with a CheckpointError instead of a KeyError.
+    """
+    try:
+        content = serialization.msgpack_restore(payload)
+        leaves, arrays = content["leaves"], content["arrays"]
+        meta = json.loads(content["meta"])
+        ok = (
+            isinstance(leaves, dict)
+            and set(leaves) == {str(i) for i in range(len(leaves))}
+            and isinstance(arrays, dict)
+            and isinstance(meta, dict)
+            and all(isinstance(v, np.ndarray) for v in leaves.values())
+            and all(isinstance(v, np.ndarray) for v in arrays.values())
+        )
+    except Exception as err:
+        raise CheckpointError(
+            f"{name} is corrupt (bad payload: {type(err).__name__})"
+        ) from err
+    if not ok:
+        raise CheckpointError(f"{name} is corrupt (bad payload layout)")
+    return {"leaves": leaves, "arrays": arrays, "meta": meta}
 
 
 def save(

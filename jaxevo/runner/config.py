@@ -17,12 +17,19 @@ import numpy as np
 
 import jaxevo
 from jaxevo import tasks as task_registry
+from jaxevo.checkpoint import format_message
 from jaxevo.runner import params as P
 from jaxevo.tasks import Task
 from jaxevo.types import PyTree
 
-CONFIG_FORMAT = 1
+CONFIG_FORMAT = 1  # run-directory format written here (config.json "format")
+MIN_CONFIG_FORMAT = 1  # oldest run-directory format this jaxevo still reads
 MAX_SEED = 2**31 - 1
+MAX_COUNT = 2**31 - 1  # generations, pop, seeds, chunk: int32 on the device
+# RunConfig fields that a config.json may lack (their default applies). A new field that
+# does not change results (e.g. a logger choice) belongs here, so that run directories
+# written before it existed still resume.
+OPTIONAL_FIELDS = frozenset({"devices"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,23 +73,70 @@ class RunConfig:
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any], *, source: str = "config.json"):
-        """Rebuild a config written by ``to_json``; ValueError naming the problem."""
+        """Rebuild a config written by ``to_json``; ValueError naming the problem.
+
+        A config.json of another run format names the jaxevo version that reads it;
+        unknown keys and values of the wrong JSON type are refused (one line each).
+        """
         if not isinstance(data, Mapping):
             raise ValueError(f"{source} is not a JSON object")
-        fmt = data.get("format")
-        if fmt != CONFIG_FORMAT:
+        refusal = format_message(
+            source,
+            "run",
+            data.get("format"),
+            data.get("jaxevo_version"),
+            MIN_CONFIG_FORMAT,
+            CONFIG_FORMAT,
+        )
+        if refusal:
+            raise ValueError(refusal)
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(names) - {"format", "jaxevo_version"})
+        if unknown:
             raise ValueError(
-                f"{source} has run format {fmt!r}; this jaxevo "
-                f"({jaxevo.__version__}) reads format {CONFIG_FORMAT}: use the jaxevo "
-                f"version that wrote it ({data.get('jaxevo_version', 'unknown')})"
+                f"{source} has unknown key(s) {', '.join(unknown)}; valid keys: "
+                + ", ".join(names)
             )
-        names = {f.name for f in dataclasses.fields(cls)}
-        missing = names - set(data) - {"devices"}
+        missing = [n for n in names if n not in data and n not in OPTIONAL_FIELDS]
         if missing:
-            raise ValueError(f"{source} lacks {', '.join(sorted(missing))}")
+            raise ValueError(f"{source} lacks {', '.join(missing)}")
         kwargs = {k: data[k] for k in names if k in data}
+        for name, value in kwargs.items():
+            _check_json_type(source, name, value)
         kwargs["seeds"] = tuple(int(s) for s in kwargs["seeds"])
         return cls(**kwargs)
+
+
+# The JSON type of every config.json field: (check, description).
+_JSON_TYPES: dict[str, tuple[Any, str]] = {
+    "task": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
+    "generations": (lambda v: _is_int(v), "an integer"),
+    "pop_size": (lambda v: _is_int(v), "an integer"),
+    "seeds": (
+        lambda v: isinstance(v, list) and all(_is_int(s) for s in v),
+        "a list of integers",
+    ),
+    "strategy": (lambda v: isinstance(v, str) and bool(v), "a non-empty string"),
+    "strategy_options": (lambda v: isinstance(v, dict), "an object"),
+    "overrides": (lambda v: isinstance(v, dict), "an object"),
+    "sweep": (
+        lambda v: isinstance(v, dict) and all(isinstance(x, list) for x in v.values()),
+        "an object of lists",
+    ),
+    "chunk": (lambda v: _is_int(v), "an integer"),
+    "quick": (lambda v: isinstance(v, bool), "true or false"),
+    "devices": (lambda v: v is None or _is_int(v), "an integer or null"),
+}
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_json_type(source: str, name: str, value: Any) -> None:
+    check, description = _JSON_TYPES.get(name, (lambda v: True, ""))
+    if not check(value):
+        raise ValueError(f"{source}: {name} must be {description}, got {value!r}")
 
 
 def make_config(
@@ -113,7 +167,7 @@ def make_config(
     seeds = defaults["seeds"] if seeds is None else seeds
     _check_int("generations", generations, 1)
     _check_int("pop", pop_size, 2)
-    _check_int("seed", seed, 0, MAX_SEED)
+    _check_int("seed", seed, 0, MAX_SEED, interval=True)
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         _check_int("seeds", seeds, 1)
         if seed + seeds - 1 > MAX_SEED:
@@ -124,7 +178,7 @@ def make_config(
         if not seed_list:
             raise ValueError("seeds must name at least one seed")
         for s in seed_list:
-            _check_int("seed", s, 0, MAX_SEED)
+            _check_int("seed", s, 0, MAX_SEED, interval=True)
         if len(set(seed_list)) != len(seed_list):
             raise ValueError(f"seeds {list(seed_list)} repeat a value")
     if chunk is None:
@@ -163,12 +217,20 @@ def _is_path(text: str) -> bool:
     return text.endswith(".py") or "/" in text
 
 
-def _check_int(name: str, value: Any, low: int, high: int | None = None) -> None:
+def _check_int(
+    name: str, value: Any, low: int, high: int = MAX_COUNT, *, interval: bool = False
+) -> None:
+    """ValueError unless ``value`` is an int in [low, high]; the message names the
+    violated bound, or the whole interval when ``interval``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < low or (high is not None and value > high):
-        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"{name} must be {bound}, got {value}")
+    if low <= value <= high:
+        return
+    if interval:
+        bound = f"in [{low}, {high}]"
+    else:
+        bound = f">= {low}" if value < low else f"<= {high}"
+    raise ValueError(f"{name} must be {bound}, got {value}")
 
 
 def load_task(name_or_path: str) -> Task:
@@ -274,7 +336,7 @@ def resolve(config: RunConfig, task: Task | None = None) -> Plan:
         config: the run config.
         task: the Task object when it is not in the registry nor in a file.
     """
-    import jax
+    from jaxevo.runner import sharding
 
     if task is None:
         task = load_task(config.task)
@@ -294,20 +356,7 @@ def resolve(config: RunConfig, task: Task | None = None) -> Plan:
             raise ValueError(f"sweep of {key!r} has no values")
     points = P.sweep_points(config.sweep)
     per_point = [params_for_point(task, strategy, config, pt) for pt in points]
-    n_local = jax.local_device_count()
-    n_devices = n_local if config.devices is None else config.devices
-    if n_devices > n_local:
-        raise ValueError(
-            f"devices={n_devices} but only {n_local} local device(s) exist; "
-            f"use --devices 1..{n_local}"
-        )
-    if config.pop_size % n_devices:
-        lower = config.pop_size - config.pop_size % n_devices
-        raise ValueError(
-            f"pop {config.pop_size} is not divisible by the {n_devices} devices it is "
-            f"sharded over; use a multiple of {n_devices} (e.g. {max(lower, n_devices)} "
-            f"or {lower + n_devices}) or --devices 1"
-        )
+    n_devices = sharding.check_devices(config.devices, config.pop_size)
     return Plan(
         config=config,
         task=task,

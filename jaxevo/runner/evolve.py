@@ -9,6 +9,7 @@ params) at once; see ``jaxevo.runner.compiled`` for the compiled part and
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -25,7 +26,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxevo
 from jaxevo import checkpoint
-from jaxevo.runner import compiled, rundir
+from jaxevo.runner import compiled, distributed, rundir
 from jaxevo.runner.config import Plan, RunConfig, make_config, resolve
 from jaxevo.tasks import Task
 from jaxevo.types import PyTree
@@ -133,10 +134,13 @@ def run(
     """Run a RunConfig from generation 0 (into a new ``out`` directory if given)."""
     plan = resolve(config, task)
     _check_task_outputs(plan)
-    if out is None:
+    primary = distributed.is_primary()  # process 0 alone writes the run directory
+    progress = progress and primary
+    if out is None or not primary:
         return _loop(plan, None, None, progress, callbacks, checkpoint_every)
     run_dir = rundir.prepare_new(out)
     with rundir.locked(run_dir):
+        rundir.remove_leftovers(run_dir)
         rundir.write_json(run_dir / rundir.CONFIG, config.to_json())
         return _loop(plan, run_dir, None, progress, callbacks, checkpoint_every)
 
@@ -189,15 +193,19 @@ def resume(
     config = dataclasses.replace(new_config, task=config.task)
     plan = resolve(config, task)
     _check_task_outputs(plan)
-    with rundir.locked(path):
+    primary = distributed.is_primary()  # process 0 alone locks and writes
+    progress = progress and primary
+    with rundir.locked(path) if primary else contextlib.nullcontext():
         start = _restore(plan, path, warn)
         done = start[0]
         if config.generations < done:
             raise ValueError(
                 f"the run already has {done} generations; --generations must be >= {done}"
             )
-        rundir.write_json(path / rundir.CONFIG, config.to_json())
-        return _loop(plan, path, start, progress, callbacks, checkpoint_every)
+        if primary:
+            rundir.write_json(path / rundir.CONFIG, config.to_json())
+        out = path if primary else None
+        return _loop(plan, out, start, progress, callbacks, checkpoint_every)
 
 
 def _check_task_outputs(plan: Plan) -> None:
@@ -207,14 +215,42 @@ def _check_task_outputs(plan: Plan) -> None:
 
 def _init_states(plan: Plan, mesh) -> PyTree:
     init = compiled.build_init(plan.task, plan.strategy, mesh)
-    return init(plan.strategy_params, plan.seeds)
+    return _on_device(plan, init, plan.strategy_params, plan.seeds)
+
+
+def _on_device(plan: Plan, fn: Callable, *args: Any) -> Any:
+    """``fn(*args)``, with a device out-of-memory error turned into one line that
+    names a population that fits (``compiled.DeviceMemoryError``)."""
+    try:
+        return fn(*args)
+    except RuntimeError as err:
+        if not compiled.is_out_of_memory(err):
+            raise
+        message = compiled.memory_advice(
+            pop_size=plan.config.pop_size,
+            n_points=plan.n_points,
+            n_seeds=plan.n_seeds,
+            n_devices=plan.n_devices,
+            used_bytes=compiled.program_bytes(fn, *args),
+            limit_bytes=compiled.device_memory_limit(),
+            accepts=lambda pop: _strategy_accepts(plan.strategy, pop),
+        )
+        raise compiled.DeviceMemoryError(message) from None
+
+
+def _strategy_accepts(strategy: Any, pop_size: int) -> bool:
+    try:
+        dataclasses.replace(strategy, pop_size=pop_size)
+    except ValueError:
+        return False
+    return True
 
 
 def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]:
     """(generation, states, metrics history, elapsed) from the last good checkpoint."""
     ckpt_dir = run_dir / rundir.CHECKPOINTS
-    if ckpt_dir.is_dir():
-        checkpoint.remove_stale_tmp(ckpt_dir)
+    if distributed.is_primary():
+        rundir.remove_leftovers(run_dir)
     names = [checkpoint.LATEST, checkpoint.PREVIOUS]
     if not ckpt_dir.is_dir() or not any((ckpt_dir / n).exists() for n in names):
         return 0, None, {}, 0.0  # killed before its first checkpoint: start again
@@ -228,7 +264,23 @@ def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]
             f"{ckpt.path} was written by a different run config than "
             f"{run_dir / rundir.CONFIG}; restore the original config.json"
         )
-    return int(ckpt.meta["generation"]), ckpt.state, ckpt.arrays, ckpt.meta["elapsed_s"]
+    generation, elapsed = ckpt.meta.get("generation"), ckpt.meta.get("elapsed_s")
+    if (
+        isinstance(generation, bool)
+        or not isinstance(generation, int)
+        or generation < 0
+        or not isinstance(elapsed, int | float)
+    ):
+        raise checkpoint.CheckpointError(
+            f"{ckpt.path} is corrupt (bad generation / elapsed_s metadata)"
+        )
+    for name, values in ckpt.arrays.items():
+        if values.shape != (generation, plan.n_points, plan.n_seeds):
+            raise checkpoint.CheckpointError(
+                f"{ckpt.path} is corrupt (metrics {name!r} have shape {values.shape}, "
+                f"expected {(generation, plan.n_points, plan.n_seeds)})"
+            )
+    return generation, ckpt.state, ckpt.arrays, float(elapsed)
 
 
 def _loop(
@@ -252,31 +304,28 @@ def _loop(
         states = jax.device_put(states, replicated)
     run_chunk = compiled.build_chunk(plan.task, plan.strategy, mesh, config.chunk)
     names = _metric_names(plan, states, task_params, seeds, run_chunk)
-    history = {n: [np.asarray(history[n])] for n in names if n in history}
     if history and set(history) != set(names):
         raise checkpoint.CheckpointError(
             f"checkpoint metrics {sorted(history)} differ from the run's {names}"
         )
-    history = history or {n: [] for n in names}
+    history = MetricsHistory(names, plan.n_points, plan.n_seeds, history)
     if run_dir is not None:
-        rundir.rewrite_metrics(
-            run_dir / rundir.METRICS, names, _joined(history, names, plan)
-        )
+        rundir.rewrite_metrics(run_dir / rundir.METRICS, names, history.arrays())
     bar = _progress_bar(progress, config.generations, generation, config.task)
     chunks_done = 0
     try:
         while generation < config.generations:
             n = min(config.chunk, config.generations - generation)
-            states, chunk_metrics = run_chunk(
-                states, task_params, seeds, np.int32(generation), np.int32(n)
-            )
+            states, chunk_metrics = _on_device(
+                plan, run_chunk, states, task_params, seeds, np.int32(generation),
+                np.int32(n),
+            )  # fmt: skip
             chunk_metrics = {
                 k: np.asarray(v)[:n] for k, v in jax.device_get(chunk_metrics).items()
             }
             first, generation = generation, generation + n
             chunks_done += 1
-            for name in names:
-                history[name].append(chunk_metrics[name])
+            history.append(chunk_metrics)
             elapsed = elapsed_before + time.perf_counter() - t_start
             if run_dir is not None:
                 rundir.append_metrics(
@@ -285,7 +334,7 @@ def _loop(
                 )
                 final = generation >= config.generations
                 if final or chunks_done % checkpoint_every == 0:
-                    _save(run_dir, plan, states, history, names, generation, elapsed)
+                    _save(run_dir, plan, states, history, generation, elapsed)
             _update_bar(bar, n, chunk_metrics)
             info = ChunkInfo(
                 generation, config.generations, chunk_metrics, states, run_dir, elapsed
@@ -295,7 +344,7 @@ def _loop(
     finally:
         if bar is not None:
             bar.close()
-    metrics = _joined(history, names, plan)
+    metrics = {name: values.copy() for name, values in history.arrays().items()}
     best_genomes, best_fitness = _best(states)
     wall = time.perf_counter() - t_start
     if run_dir is not None:
@@ -325,13 +374,52 @@ def _metric_names(plan, states, task_params, seeds, run_chunk) -> list[str]:
     return order + terms + extra
 
 
-def _joined(history: Mapping[str, list], names: Sequence[str], plan: Plan) -> dict:
-    shape = (0, plan.n_points, plan.n_seeds)
-    out = {}
-    for name in names:
-        parts = history.get(name) or []
-        out[name] = np.concatenate(parts) if parts else np.zeros(shape, np.float32)
-    return out
+class MetricsHistory:
+    """Every generation's metrics so far, name -> array (G, S, R).
+
+    Held in buffers that grow by doubling: appending a chunk copies just its rows, so
+    a long run keeps neither one object per chunk nor the chunk buffers fetched from
+    the device (slices of those pin their whole allocation); host memory grows by the
+    metrics' own bytes only.
+    """
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        n_points: int,
+        n_seeds: int,
+        initial: Mapping[str, np.ndarray] | None = None,
+    ):
+        self.names = list(names)
+        self.shape = (n_points, n_seeds)
+        self.length = 0
+        self._buffers: dict[str, np.ndarray] = {}
+        if initial:
+            self.append({name: np.asarray(initial[name]) for name in self.names})
+
+    def append(self, chunk: Mapping[str, np.ndarray]) -> None:
+        """Add a chunk's metrics, name -> (n, S, R)."""
+        n = len(chunk[self.names[0]])
+        needed = self.length + n
+        for name in self.names:
+            values = np.asarray(chunk[name])
+            buffer = self._buffers.get(name)
+            if buffer is None or len(buffer) < needed:
+                grown = np.zeros(
+                    (max(needed, 2 * self.length, 16), *self.shape), values.dtype
+                )
+                if buffer is not None:
+                    grown[: self.length] = buffer[: self.length]
+                self._buffers[name] = buffer = grown
+            buffer[self.length : needed] = values
+        self.length = needed
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """name -> (G, S, R) views of the rows so far (float32 zeros (0, S, R) before
+        the first chunk)."""
+        if not self._buffers:
+            return {n: np.zeros((0, *self.shape), np.float32) for n in self.names}
+        return {n: self._buffers[n][: self.length] for n in self.names}
 
 
 def _best(states: PyTree) -> tuple[np.ndarray, np.ndarray]:
@@ -340,7 +428,7 @@ def _best(states: PyTree) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _save(run_dir, plan, states, history, names, generation, elapsed) -> None:
+def _save(run_dir, plan, states, history, generation, elapsed) -> None:
     genomes, fitness = _best(states)
     rundir.write_best(run_dir / rundir.BEST, genomes, fitness, plan.seeds)
     meta = {
@@ -352,7 +440,7 @@ def _save(run_dir, plan, states, history, names, generation, elapsed) -> None:
     checkpoint.save_rotating(
         run_dir / rundir.CHECKPOINTS,
         jax.device_get(states),
-        _joined(history, names, plan),
+        history.arrays(),
         meta,
     )
 

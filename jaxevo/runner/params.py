@@ -110,11 +110,18 @@ def parse_value(key: str, value: Any, leaf: Any) -> np.ndarray:
     """``value`` (text or number) as an array of the leaf's dtype and shape."""
     dtype = canonical_dtype(leaf)
     shape = np.shape(leaf)
-    if isinstance(value, str):
-        scalar = _parse_text(key, value.strip(), dtype)
-        array = np.asarray(scalar, dtype)
-    else:
-        array = _coerce(key, value, dtype)
+    with np.errstate(over="ignore"):
+        if isinstance(value, str):
+            scalar = _parse_text(key, value.strip(), dtype)
+            array = np.asarray(scalar, dtype)
+        else:
+            array = _coerce(key, value, dtype)
+    if dtype.kind == "f" and not np.all(np.isfinite(array)):
+        limit = float(np.finfo(dtype).max)
+        raise ValueError(
+            f"{key} must be a finite {dtype.name} (|value| <= {limit:.4g}), "
+            f"got {value!r}"
+        )
     if array.shape != shape:
         try:
             array = np.broadcast_to(array, shape).copy()

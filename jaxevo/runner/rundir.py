@@ -11,7 +11,9 @@ Layout::
 
 Every file except the appended ``metrics.csv`` is written atomically (temporary file,
 fsync, rename); ``metrics.csv`` is rewritten from the checkpoint on resume, so rows
-appended after the last checkpoint never survive a crash as duplicates.
+appended after the last checkpoint never survive a crash as duplicates. A process killed
+at any moment leaves at most a lock file and temporary files beside them, which
+``remove_leftovers`` deletes and ``prepare_new`` ignores.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxevo.checkpoint import write_atomic
+from jaxevo.checkpoint import TMP_MARK, remove_stale_tmp, write_atomic
 
 CONFIG = "config.json"
 METRICS = "metrics.csv"
@@ -39,15 +41,23 @@ INDEX_COLUMNS = ("replication", "sweep_point", "generation")
 INT_COLUMNS = (*INDEX_COLUMNS, "n_invalid")
 
 
+def _is_leftover(path: Path) -> bool:
+    """A lock or temporary file that a killed jaxevo process may leave behind."""
+    return path.is_file() and (path.name == LOCK or TMP_MARK in path.name)
+
+
 def prepare_new(out: str | Path) -> Path:
-    """Create a fresh run directory; refuse one that already holds anything."""
+    """Create a fresh run directory; refuse one that already holds anything (but the
+    leftovers of a start killed before it wrote its config)."""
     path = Path(out)
     if path.exists():
         if not path.is_dir():
             raise ValueError(
                 f"--out {path} exists and is not a directory; choose another"
             )
-        if any(path.iterdir()):
+        if not os.access(path, os.R_OK | os.X_OK):
+            raise ValueError(f"--out {path} is not readable; choose another")
+        if not all(_is_leftover(p) for p in path.iterdir()):
             what = "a run" if (path / CONFIG).exists() else "files"
             raise ValueError(
                 f"--out {path} already holds {what}; use --resume {path} to continue it "
@@ -56,10 +66,19 @@ def prepare_new(out: str | Path) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise ValueError(f"cannot create run directory {path}: {err.strerror}") from err
+        raise ValueError(
+            f"cannot create run directory {path}: {err.strerror or err}"
+        ) from err
     if not os.access(path, os.W_OK):
-        raise ValueError(f"run directory {path} is not writable")
+        raise ValueError(f"run directory {path} is not writable; choose another --out")
     return path
+
+
+def remove_leftovers(run_dir: Path) -> None:
+    """Delete the temporary files a process killed mid-write left in a run directory."""
+    for folder in (run_dir, run_dir / CHECKPOINTS, run_dir / PLOTS):
+        if folder.is_dir():
+            remove_stale_tmp(folder)
 
 
 def existing(run_dir: str | Path) -> Path:

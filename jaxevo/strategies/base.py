@@ -12,11 +12,12 @@ and genome sizes, bounds, operator choices). Tunable numbers live in a params py
 The public methods are thin jitted wrappers (the strategy is a static argument) that own
 what every strategy shares, as in evosax's ``algorithms/base.py`` (Lange 2022): input
 validation, the fitness convention of :mod:`jaxevo.types` (maximised; a non-finite fitness
-is invalid, ranks worst and never enters means, covariances or the best-so-far), the
-best-so-far genome, the generation counter and the metrics ``best``, ``mean``, ``std``
-(over valid individuals), ``best_so_far`` and ``n_invalid``. Subclasses implement
-``_init``, ``_ask`` and ``_tell``. When no individual is valid, ``best`` and ``mean`` are
--inf and ``std`` is 0, and distribution strategies keep their distribution unchanged.
+or a genome with a non-finite gene is invalid, ranks worst and never enters means,
+covariances or the best-so-far), the best-so-far genome, the generation counter and the
+metrics ``best``, ``mean``, ``std`` (over valid individuals), ``best_so_far`` and
+``n_invalid``. Subclasses implement ``_init``, ``_ask`` and ``_tell``. When no individual
+is valid, ``best`` and ``mean`` are -inf and ``std`` is 0, and distribution strategies
+keep their distribution unchanged.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from jaxevo.types import (
     PRNGKey,
     PyTree,
     is_valid_fitness,
+    valid_mean_std,
 )
 
 GENOME_KINDS = ("real", "bits")
@@ -91,7 +93,8 @@ class Strategy:
     genome_kind: ClassVar[str] = "real"
     #: keep the strategy-specific state unchanged when every fitness is invalid.
     skip_update_if_all_invalid: ClassVar[bool] = True
-    #: reject an update that makes any float in the state non-finite.
+    #: reject an update that makes any finite float of the state non-finite (floats
+    #: that start non-finite, e.g. a wrapped library's "unknown" markers, may change).
     guard_non_finite: ClassVar[bool] = True
     #: whether ``init`` takes a whole first population (GAs); distribution strategies
     #: set it False and start from ``init_genome`` (their mean) only.
@@ -268,6 +271,14 @@ class Strategy:
         genomes = genomes.astype(self.dtype)
         fitness = jnp.asarray(fitness, jnp.float32)
         valid = is_valid_fitness(fitness)
+        update_genomes = genomes
+        if self.genome_kind == "real":
+            # A genome with a NaN / inf gene is invalid whatever its fitness; the
+            # update reads finite genes only (non-finite ones as 0, all clipped into
+            # the bounds), so asked genomes reach it unchanged.
+            finite = jnp.isfinite(genomes)
+            valid = valid & jnp.all(finite, axis=1)
+            update_genomes = self.clip(jnp.where(finite, genomes, 0.0))
         clean = jnp.where(valid, fitness, WORST_FITNESS)
         metrics = fitness_metrics(clean, valid)
 
@@ -276,13 +287,15 @@ class Strategy:
         best_fitness = jnp.where(improved, clean[idx], state.best_fitness)
         best_genome = jnp.where(improved, genomes[idx], state.best_genome)
 
-        new = self._tell(state, genomes, clean, valid)
+        new = self._tell(state, update_genomes, clean, valid)
         keep = jnp.asarray(False)
         if self.skip_update_if_all_invalid:
             keep = ~jnp.any(valid)
         if self.guard_non_finite:
-            own = new.replace(params=(), best_genome=(), best_fitness=())
-            keep = keep | ~all_finite(own)
+            shared = dict(params=(), best_genome=(), best_fitness=())
+            keep = keep | introduces_non_finite(
+                state.replace(**shared), new.replace(**shared)
+            )
         if self.skip_update_if_all_invalid or self.guard_non_finite:
             new = tree_where(keep, state, new)
         new = new.replace(
@@ -325,15 +338,12 @@ def fitness_metrics(clean: Fitness, valid: jax.Array) -> dict[str, jax.Array]:
     """best / mean / std over valid individuals and n_invalid (see module docstring)."""
     n_valid = jnp.sum(valid)
     best = jnp.max(clean)
-    safe = jnp.where(valid, clean, 0.0)
-    denom = jnp.maximum(n_valid, 1).astype(jnp.float32)
-    mean = jnp.sum(safe) / denom
-    var = jnp.sum(jnp.where(valid, jnp.square(safe - mean), 0.0)) / denom
+    mean, std = valid_mean_std(clean, valid)
     any_valid = n_valid > 0
     return {
         "best": best,
         "mean": jnp.where(any_valid, mean, WORST_FITNESS),
-        "std": jnp.where(any_valid, jnp.sqrt(var), 0.0),
+        "std": jnp.where(any_valid, std, 0.0),
         "n_invalid": (clean.shape[0] - n_valid).astype(jnp.int32),
     }
 
@@ -380,3 +390,17 @@ def all_finite(tree: PyTree) -> jax.Array:
     if not leaves:
         return jnp.asarray(True)
     return jnp.all(jnp.stack(leaves))
+
+
+def introduces_non_finite(old: PyTree, new: PyTree) -> jax.Array:
+    """True if some float that is finite in ``old`` is not finite in ``new``."""
+    flags = [
+        jnp.any(jnp.isfinite(a) & ~jnp.isfinite(b))
+        for a, b in zip(
+            jax.tree_util.tree_leaves(old), jax.tree_util.tree_leaves(new), strict=True
+        )
+        if hasattr(b, "dtype") and jnp.issubdtype(b.dtype, jnp.inexact)
+    ]
+    if not flags:
+        return jnp.asarray(False)
+    return jnp.any(jnp.stack(flags))

@@ -65,8 +65,6 @@ class EvosaxStrategy(Strategy):
     algorithm_options: Any = ()
     _algo: Any = dataclasses.field(default=None, compare=False, hash=False, repr=False)
 
-    guard_non_finite = False
-
     def _validate(self) -> None:
         names = evosax_algorithm_names()
         if self.algorithm not in names:

@@ -159,7 +159,11 @@ def test_missing_and_corrupt_run_directories(capsys, tmp_path, finished):
     (bad_config / rundir.CONFIG).write_text("{not json")
     _expect_error(capsys, ["show", bad_config], r"config.json is corrupt")
     (bad_config / rundir.CONFIG).write_text('{"format": 99, "jaxevo_version": "9.0"}')
-    _expect_error(capsys, ["run", "--resume", bad_config], r"run format 99.*\(9.0\)")
+    _expect_error(
+        capsys,
+        ["run", "--resume", bad_config],
+        r"written by jaxevo 9.0 \(run format 99\).*pip install -U jaxevo",
+    )
 
     bad_ckpt = _copy(finished, tmp_path / "bad_ckpt")
     latest = bad_ckpt / rundir.CHECKPOINTS / checkpoint.LATEST
