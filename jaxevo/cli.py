@@ -2,22 +2,28 @@
 best individual, show a run's results.
 
 Every bad input (unknown task or key, a value of the wrong type or range, a missing or
-corrupt run directory, an ``--out`` that already holds a run) prints ONE line to stderr
-naming the problem and the valid choices and exits with code 2, without a traceback and
-without touching what is already on disk. Set ``JAXEVO_DEBUG=1`` to see tracebacks.
+corrupt run directory, an ``--out`` that already holds a run, an unwritable or full
+disk, a population too large for the device) prints ONE line to stderr naming the
+problem and the valid choices or the fix, and exits with code 2, without a traceback and
+without touching what is already on disk. An unexpected failure (a bug) prints one line
+and exits with code 1. Set ``JAXEVO_DEBUG=1`` to see tracebacks.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import errno
+import importlib.util
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+EXIT_BUG = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+_DISK_FULL = (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
 
 
 class UsageError(Exception):
@@ -59,6 +65,16 @@ def _add_run(sub) -> None:
     p.add_argument("--chunk", type=int, help="generations per compiled chunk")
     p.add_argument("--devices", type=int, help="local devices to shard over (all)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--log",
+        default="",
+        help="metric loggers beside metrics.csv, comma-separated: tensorboard, wandb "
+        "(pip install jaxevo[tensorboard] / jaxevo[wandb]; wandb is offline unless "
+        "WANDB_MODE=online)",
+    )
+    from jaxevo.runner import distributed
+
+    distributed.add_arguments(p)  # --coordinator, --num-processes, --process-id
     p.set_defaults(func=_cmd_run)
 
 
@@ -126,10 +142,77 @@ def _warn(message: str) -> None:
     print(f"jaxevo: warning: {message}", file=sys.stderr)
 
 
+class _RunLoggers:
+    """The ``--log`` loggers as a runner callback, opened on the first chunk (when the
+    run directory exists) and closed by ``close``."""
+
+    def __init__(self, text: str):
+        from jaxevo.runner import loggers
+
+        self.names = [n.strip() for n in text.split(",") if n.strip()]
+        unknown = sorted(set(self.names) - set(loggers.LOGGERS))
+        if unknown:
+            raise UsageError(
+                f"--log {','.join(unknown)}: unknown logger; choose from "
+                f"{', '.join(loggers.LOGGERS)}"
+            )
+        packages = {"tensorboard": "tensorboardX", "wandb": "wandb"}
+        for name in self.names:
+            if importlib.util.find_spec(packages[name]) is None:
+                raise UsageError(
+                    f"--log {name} needs the {packages[name]!r} package: "
+                    f"pip install jaxevo[{name}]"
+                )
+        self.callback = None
+
+    def __call__(self, info) -> None:
+        from jaxevo.runner import loggers, rundir
+
+        if info.run_dir is None:
+            return
+        if self.callback is None:
+            config = rundir.read_json(Path(info.run_dir) / "config.json")
+            self.callback = loggers.LoggerCallback(
+                loggers.make_loggers(self.names, info.run_dir, config)
+            )
+        self.callback(info)
+
+    def close(self) -> None:
+        if self.callback is not None:
+            self.callback.close()
+
+
+def _callbacks(args) -> list:
+    """Host callbacks of a run (``ChunkInfo`` after every chunk): the ``--log``
+    loggers."""
+    return [_RunLoggers(args.log)] if getattr(args, "log", "") else []
+
+
+def _close(callbacks) -> None:
+    for callback in callbacks:
+        callback.close()
+
+
 def _cmd_run(args) -> int:
-    from jaxevo.runner import inspect, load_config, make_config, resume, run
+    callbacks = _callbacks(args)
+    try:
+        return _run_or_resume(args, callbacks)
+    finally:
+        _close(callbacks)
+
+
+def _run_or_resume(args, callbacks) -> int:
+    from jaxevo.runner import (
+        distributed,
+        inspect,
+        load_config,
+        make_config,
+        resume,
+        run,
+    )
     from jaxevo.runner.params import parse_assignment, parse_sweep
 
+    distributed.initialize(distributed.from_args(args))  # before JAX starts
     progress = not args.no_progress
     if args.resume:
         fixed = {
@@ -164,6 +247,7 @@ def _cmd_run(args) -> int:
             chunk=args.chunk,
             devices=args.devices,
             progress=progress,
+            callbacks=callbacks,
             warn=_warn,
         )
     else:
@@ -185,7 +269,9 @@ def _cmd_run(args) -> int:
             devices=args.devices,
         )
         out = Path(args.out) if args.out else _default_out(config.task)
-        result = run(config, out=out, progress=progress)
+        result = run(config, out=out, progress=progress, callbacks=callbacks)
+    if result.run_dir is None:  # a process other than 0 of a multi-process run
+        return 0
     print(inspect.table(result.run_dir))
     print(f"run directory: {result.run_dir}")
     return 0
@@ -217,14 +303,28 @@ def _cmd_show(args) -> int:
 def _one_line(err: BaseException) -> str:
     if isinstance(err, OSError) and err.strerror:
         where = f": {err.filename}" if err.filename else ""
-        return f"{err.strerror}{where}"
+        hint = ""
+        if err.errno in _DISK_FULL:
+            hint = (
+                "; free some space (the run directory keeps its last checkpoint) and "
+                "continue with `jaxevo run --resume DIR`"
+            )
+        return f"{err.strerror}{where}{hint}"
     text = str(err).strip() or type(err).__name__
     return text.splitlines()[0]
 
 
 def _resource_message(err: BaseException) -> str | None:
-    text = str(err)
-    if "RESOURCE_EXHAUSTED" in text or "out of memory" in text.lower():
+    from jaxevo.runner.compiled import DeviceMemoryError, is_out_of_memory
+
+    if isinstance(err, DeviceMemoryError):
+        return _one_line(err)
+    if isinstance(err, MemoryError):
+        return (
+            "the host ran out of memory; use a smaller --pop, fewer --seeds or fewer "
+            "--sweep values"
+        )
+    if is_out_of_memory(err):
         return (
             "the device ran out of memory; use a smaller --pop, fewer --seeds or fewer "
             "--sweep values (memory grows with pop x seeds x sweep points)"
@@ -252,12 +352,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    except RuntimeError as err:
-        message = _resource_message(err)
-        if message is None or debug:
+    except Exception as err:
+        if debug:
             raise
-        print(f"jaxevo: error: {message}", file=sys.stderr)
-        return EXIT_USAGE
+        message = _resource_message(err)
+        if message is not None:
+            print(f"jaxevo: error: {message}", file=sys.stderr)
+            return EXIT_USAGE
+        print(
+            f"jaxevo: internal error: {type(err).__name__}: {_one_line(err)} (a bug: "
+            "rerun with JAXEVO_DEBUG=1 for the traceback and report it)",
+            file=sys.stderr,
+        )
+        return EXIT_BUG
 
 
 if __name__ == "__main__":

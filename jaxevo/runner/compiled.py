@@ -10,6 +10,11 @@ replicated. Measured consequence (tests/run/test_evolve.py): on one machine the 
 and genomes are bit-identical whatever the chunking, after a resume, in a sweep or
 alone, and on 1 or 4 devices, provided the strategy itself computes the same batched
 and unbatched (SNES, OpenES, the GA do; CMA-ES's batched linear algebra does not).
+
+An individual whose genome holds a NaN or infinite gene is invalid whatever its task
+returns (fitness -inf, counted in ``n_invalid``), as ``jaxevo.types`` states. A device
+out-of-memory error becomes a ``DeviceMemoryError`` whose one line names a population
+that fits (``memory_advice``, from the compiled program's ``memory_analysis``).
 """
 
 from __future__ import annotations
@@ -20,10 +25,10 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from jaxevo.types import clean_fitness
+from jaxevo.runner import sharding
+from jaxevo.types import WORST_FITNESS, clean_fitness, valid_mean_std
 
 POP_AXIS = "pop"
 STANDARD_METRICS = ("best", "mean", "std", "best_so_far", "n_invalid")
@@ -33,9 +38,8 @@ _CACHE_SIZE = 8
 
 
 def make_mesh(n_devices: int) -> Mesh:
-    """A 1-d mesh over the first ``n_devices`` local devices, axis ``"pop"``."""
-    devices = jax.local_devices()[:n_devices]
-    return Mesh(np.asarray(devices), (POP_AXIS,))
+    """A 1-d mesh over ``n_devices`` devices of every process, axis ``"pop"``."""
+    return sharding.make_mesh(n_devices)
 
 
 def generation_key(seed_key: jax.Array, generation: jax.Array) -> jax.Array:
@@ -102,11 +106,16 @@ def _generation(task, strategy, mesh, states, task_params, seed_keys, g):
     pop = genomes.shape[2]
     ind_keys = jax.vmap(lambda k: jax.random.split(k, pop))(eval_keys)
     sharded = NamedSharding(mesh, PartitionSpec(None, None, POP_AXIS))
+    if hasattr(task, "at_generation"):  # e.g. an organism undocking mid-run
+        task_params = jax.vmap(task.at_generation, (0, None))(task_params, g)
     results = jax.vmap(
         jax.vmap(jax.vmap(task.evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
     )(ind_keys, jax.lax.with_sharding_constraint(genomes, sharded), task_params)
     results = _gather(results, replicated)
     fitness = results.fitness.astype(jnp.float32)
+    if jnp.issubdtype(genomes.dtype, jnp.inexact):
+        finite_genome = jnp.all(jnp.isfinite(genomes), axis=-1)
+        fitness = jnp.where(finite_genome, fitness, WORST_FITNESS)
     states, strategy_metrics = jax.vmap(jax.vmap(strategy.tell))(
         states, genomes, fitness
     )
@@ -142,13 +151,11 @@ def _metrics(fitness, states, strategy_metrics, results) -> dict[str, jax.Array]
     clean = clean_fitness(fitness)
     valid = jnp.isfinite(fitness)
     n_valid = jnp.sum(valid, axis=-1)
-    safe = jnp.where(valid, fitness, 0.0)
-    mean = jnp.sum(safe, axis=-1) / jnp.maximum(n_valid, 1)
-    var = jnp.sum(jnp.where(valid, (safe - mean[..., None]) ** 2, 0.0), axis=-1)
+    mean, std = valid_mean_std(clean, valid)
     own = {
         "best": jnp.max(clean, axis=-1),
         "mean": jnp.where(n_valid > 0, mean, jnp.nan),
-        "std": jnp.where(n_valid > 0, jnp.sqrt(var / jnp.maximum(n_valid, 1)), jnp.nan),
+        "std": jnp.where(n_valid > 0, std, jnp.nan),
         "best_so_far": states.best_fitness,
         "n_invalid": jnp.sum(~valid, axis=-1),
     }
@@ -233,3 +240,106 @@ def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None
                 f"task {task.name!r}: evaluate must return a scalar {name}, "
                 f"got shape {value.shape}"
             )
+
+
+class DeviceMemoryError(RuntimeError):
+    """The device ran out of memory; the message names a population that fits."""
+
+
+def is_out_of_memory(err: BaseException) -> bool:
+    """True for XLA's RESOURCE_EXHAUSTED / out-of-memory runtime errors."""
+    text = str(err)
+    return isinstance(err, RuntimeError) and (
+        "RESOURCE_EXHAUSTED" in text or "out of memory" in text.lower()
+    )
+
+
+def device_memory_limit(device: Any = None) -> int | None:
+    """Bytes the device may allocate (``memory_stats()["bytes_limit"]``), if known."""
+    device = device or jax.local_devices()[0]
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:  # CPU and some backends have no allocator statistics
+        return None
+    limit = stats.get("bytes_limit")
+    return int(limit) if limit else None
+
+
+def program_bytes(fn: Callable, *args: Any) -> int | None:
+    """Device bytes of ``fn``'s compiled program on ``args`` (arguments, outputs,
+    temporaries), from XLA's ``memory_analysis()``; None where unavailable."""
+    try:
+        stats = fn.lower(*args).compile().memory_analysis()
+        total = (
+            stats.argument_size_in_bytes
+            + stats.output_size_in_bytes
+            + stats.temp_size_in_bytes
+            - stats.alias_size_in_bytes
+        )
+    except Exception:
+        return None
+    return int(total) if total > 0 else None
+
+
+def _fitting_pop(
+    target: int, n_devices: int, accepts: Callable[[int], bool] | None
+) -> int | None:
+    """The largest population in [2, target] that is a multiple of the device count
+    and that ``accepts`` (the strategy's own constraints) allows; None if none is."""
+    pop = target // n_devices * n_devices
+    while pop >= max(2, n_devices):
+        if accepts is None or accepts(pop):
+            return pop
+        pop -= n_devices
+    return None
+
+
+def memory_advice(
+    *,
+    pop_size: int,
+    n_points: int,
+    n_seeds: int,
+    n_devices: int,
+    used_bytes: int | None,
+    limit_bytes: int | None,
+    accepts: Callable[[int], bool] | None = None,
+) -> str:
+    """One line: what ran out of memory and a population (or seeds count) that fits.
+
+    With the program's size and the device's limit, memory is taken to grow linearly
+    with pop x seeds x sweep points and the advice leaves 20 % headroom; it is never
+    more than half the population (what failed may be more than the estimate), and
+    half without them.
+
+    Args:
+        pop_size, n_points, n_seeds, n_devices: the run's sizes.
+        used_bytes: bytes of the compiled program (``program_bytes``), or None.
+        limit_bytes: bytes the device may allocate (``device_memory_limit``), or None.
+        accepts: whether the strategy allows a population size (e.g. even only).
+    """
+    batch = pop_size * n_points * n_seeds
+    what = (
+        f"the device ran out of memory evaluating pop {pop_size} x {n_seeds} seed(s) "
+        f"x {n_points} sweep point(s) = {batch} individuals per generation"
+    )
+    fewer = "fewer --seeds / --sweep values"
+    if used_bytes and limit_bytes:
+        fits = int(0.8 * limit_bytes / (used_bytes / batch))  # individuals that fit
+        target = min(pop_size // 2, fits // (n_points * n_seeds))
+        seeds = fits // (pop_size * n_points)
+        gib = 2.0**30
+        what += (
+            f" (needs about {used_bytes / gib:.3g} GiB, the device has "
+            f"{limit_bytes / gib:.3g} GiB)"
+        )
+    else:
+        target, seeds = pop_size // 2, 0
+    pop = _fitting_pop(target, n_devices, accepts)
+    if pop is None:
+        return f"{what}; even the smallest population does not fit: use {fewer}"
+    advice = f"use --pop {pop}"
+    if 1 <= seeds < n_seeds:
+        advice += f", or keep the population with --seeds {seeds}"
+    if not (used_bytes and limit_bytes):
+        advice = f"try --pop {pop} (half)"
+    return f"{what}; {advice} or {fewer} (memory grows with pop x seeds x sweep points)"
