@@ -30,8 +30,10 @@ disrupted organism (``term_part0``, ``term_part1``).
 Modes:
 
 - batched (what ``jaxevo run`` does): every organism of a generation is evaluated from
-  reset in parallel. The runner does not tell a task the generation, so it cannot
-  undock mid-run: ``task.undocked=true`` evaluates the parts apart from the start.
+  reset in parallel. The runner passes the generation through ``Task.at_generation``,
+  so the disrupted organism undocks at ``task.undock_generation`` (its modules then
+  share the organism's fitness, the mean over its parts weighted by size);
+  ``task.undocked=true`` evaluates the parts apart from the start.
 - online (``run_online``, the paper's): the evaluations of a generation follow each
   other on one organism that is never reset (``jaxevo.envs.organism.online``);
   ``run_batched`` is the same driver with every evaluation from reset. Both honour
@@ -348,6 +350,12 @@ class OrganismTask(Task):
             value = sum(w * FITNESS[n](part) for n, w in params.weights.items())
             terms[f"part{p}"] = jnp.where(finite, value, jnp.nan).astype(jnp.float32)
         return fitness, modules, terms, traj
+
+    def at_generation(self, params, generation):
+        """Undocked from ``undock_generation`` on (the runner calls this every
+        generation, so ``jaxevo run organism-disrupted`` undocks mid-run)."""
+        due = (params.undock_generation >= 0) & (generation >= params.undock_generation)
+        return params.replace(undocked=params.undocked | due)
 
     def evaluate(self, key, genome, params) -> EvalResult:
         fitness, _, terms, _ = self.episode(key, genome, params, params.undocked)

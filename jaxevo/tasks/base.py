@@ -102,6 +102,14 @@ class Task:
         """Fitness of one genome: trials, steps and the final reduction."""
         raise NotImplementedError(f"{type(self).__name__} must define evaluate")
 
+    def at_generation(self, params: PyTree, generation: jax.Array) -> PyTree:
+        """The params generation ``generation`` (int32 scalar, traced) is evaluated
+        with; the runner calls it every generation. Default: unchanged. A task whose
+        conditions change during a run (an organism that undocks at generation 10)
+        overrides it."""
+        del generation
+        return params
+
     def rollout(self, key: PRNGKey, genome: Genome, params: PyTree) -> dict[str, Any]:
         """One replayable episode as a dict of per-step arrays (leading axis = time)."""
         raise NotImplementedError(f"{type(self).__name__} defines no rollout to replay")

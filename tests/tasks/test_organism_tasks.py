@@ -4,6 +4,7 @@ seconds from the persistent cache), and their static checks."""
 
 import dataclasses
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -95,3 +96,19 @@ def test_graph_encoding_decodes_per_module_eant_genomes():
     assert params.w_in.shape == (4, 5, n_neurons, 5)
     assert task.controller.output_idx == (0, 1, 2)
     assert strategy.base_strategy.pop_size == 4  # 4 individuals in every module
+
+
+def test_disrupted_task_undocks_at_its_generation_through_the_runner_hook():
+    """The runner passes the generation through ``Task.at_generation``: the disrupted
+    organism is docked before ``undock_generation`` and undocked from it on."""
+    from jaxevo.tasks import get
+
+    task = get("organism-disrupted")
+    params = task.default_params().replace(undock_generation=jnp.asarray(3, jnp.int32))
+    flags = [
+        bool(task.at_generation(params, jnp.asarray(g, jnp.int32)).undocked)
+        for g in range(6)
+    ]
+    assert flags == [False, False, False, True, True, True]
+    never = params.replace(undock_generation=jnp.asarray(-1, jnp.int32))
+    assert not bool(task.at_generation(never, jnp.asarray(100, jnp.int32)).undocked)
