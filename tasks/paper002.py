@@ -353,6 +353,12 @@ class Paper002Task(Task):
             noisy = values * (1.0 + env.noise_level * xi)
         return jnp.clip(noisy, 0.0, 1.0)
 
+    def evaluate(self, key, genome, params) -> EvalResult:
+        """Fitness of a genome: its network through ``evaluate_controller``."""
+        net, net_params = self._controller(genome)
+        result = self.evaluate_controller(key, net, net_params, params)
+        return result._replace(network_size=self.network_size(net_params))
+
     def _controller(self, genome: jax.Array):
         return self.net, self.decode(genome)
 
@@ -597,11 +603,6 @@ class RLTask(Paper002Task):
         """Fitness of any network (``init`` / ``step`` contract, motor neurons last)."""
         return self.score(self.epochs(key, net, net_params, params))
 
-    def evaluate(self, key, genome, params) -> EvalResult:
-        net, net_params = self._controller(genome)
-        result = self.evaluate_controller(key, net, net_params, params)
-        return result._replace(network_size=self.network_size(net_params))
-
     def flatten(self, recs: Mapping[str, jax.Array]) -> dict[str, jax.Array]:
         """One epoch's records -> (n_trials * n_steps,) per-step arrays, with ``trial``
         and ``reward_side`` per step."""
@@ -831,11 +832,6 @@ class LightSwitchTask(Paper002Task):
     def evaluate_controller(self, key, net, net_params, params) -> EvalResult:
         """Fitness of any network (``init`` / ``step`` contract, motor neurons last)."""
         return self.score(self.trials(key, net, net_params, params))
-
-    def evaluate(self, key, genome, params) -> EvalResult:
-        net, net_params = self._controller(genome)
-        result = self.evaluate_controller(key, net, net_params, params)
-        return result._replace(network_size=self.network_size(net_params))
 
     def flatten(self, recs: Mapping[str, jax.Array]) -> dict[str, jax.Array]:
         """``trials`` records -> (n_trials * n_steps,) per-step arrays with ``trial``."""
