@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import errno
-import importlib.util
 import os
 import sys
 from collections.abc import Sequence
@@ -149,20 +148,10 @@ class _RunLoggers:
     def __init__(self, text: str):
         from jaxevo.runner import loggers
 
-        self.names = [n.strip() for n in text.split(",") if n.strip()]
-        unknown = sorted(set(self.names) - set(loggers.LOGGERS))
-        if unknown:
-            raise UsageError(
-                f"--log {','.join(unknown)}: unknown logger; choose from "
-                f"{', '.join(loggers.LOGGERS)}"
-            )
-        packages = {"tensorboard": "tensorboardX", "wandb": "wandb"}
-        for name in self.names:
-            if importlib.util.find_spec(packages[name]) is None:
-                raise UsageError(
-                    f"--log {name} needs the {packages[name]!r} package: "
-                    f"pip install jaxevo[{name}]"
-                )
+        try:
+            self.names = loggers.check_names(text)
+        except ValueError as err:
+            raise UsageError(str(err)) from None
         self.callback = None
 
     def __call__(self, info) -> None:

@@ -17,9 +17,11 @@ arrays, as in ``ChunkInfo``) into one scalar dict per generation, and
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import math
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -113,6 +115,42 @@ class WandbLogger:
 _BUILDERS = {"tensorboard": TensorBoardLogger, "wandb": WandbLogger}
 
 
+PACKAGES = {"tensorboard": "tensorboardX", "wandb": "wandb"}  # logger -> its package
+
+
+def _available(package: str) -> bool:
+    """Importable without importing it (a module already in sys.modules counts)."""
+    if package in sys.modules:
+        return sys.modules[package] is not None
+    return importlib.util.find_spec(package) is not None
+
+
+def check_names(names: Sequence[str] | str) -> list[str]:
+    """The cleaned logger names (a sequence or "a,b"), checked before any run starts.
+
+    Raises:
+        ValueError: an unknown name, a repeated one, or a missing optional package
+            (naming the ``pip install jaxevo[...]`` that provides it).
+    """
+    if isinstance(names, str):
+        names = names.split(",")
+    cleaned = [n.strip() for n in names if n.strip()]
+    unknown = [n for n in cleaned if n not in _BUILDERS]
+    if unknown:
+        raise ValueError(
+            f"unknown logger(s) {unknown}; choose from {', '.join(LOGGERS)}"
+        )
+    if len(set(cleaned)) != len(cleaned):
+        raise ValueError(f"logger names repeat in {cleaned}; give each once")
+    for name in cleaned:
+        if not _available(PACKAGES[name]):
+            raise ValueError(
+                f"--log {name} needs the {PACKAGES[name]!r} package: "
+                f"pip install jaxevo[{name}]"
+            )
+    return cleaned
+
+
 def make_loggers(
     names: Sequence[str], run_dir: str | Path, config_dict: Mapping[str, Any]
 ) -> list[Logger]:
@@ -122,16 +160,7 @@ def make_loggers(
         ValueError: an unknown name, a repeated one, or a missing optional package
             (naming the ``pip install jaxevo[...]`` that provides it).
     """
-    if isinstance(names, str):
-        names = [n for n in names.split(",") if n.strip()]
-    cleaned = [n.strip() for n in names]
-    unknown = [n for n in cleaned if n not in _BUILDERS]
-    if unknown:
-        raise ValueError(
-            f"unknown logger(s) {unknown}; choose from {', '.join(LOGGERS)}"
-        )
-    if len(set(cleaned)) != len(cleaned):
-        raise ValueError(f"logger names repeat in {cleaned}; give each once")
+    cleaned = check_names(names)
     loggers: list[Logger] = []
     try:
         for name in cleaned:
