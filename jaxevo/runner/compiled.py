@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import jax
@@ -186,22 +187,20 @@ def build_chunk(task: Any, strategy: Any, mesh: Mesh, chunk: int) -> Callable:
     """
 
     def build():
+        # A jitted generation is traced once: eval_shape (for the metric buffers) and
+        # the loop body below reuse the same trace instead of tracing it twice.
+        generation = jax.jit(partial(_generation, task, strategy, mesh))
+
         def run(states, task_params, seeds, g0, n):
             seed_keys = jax.vmap(jax.random.key)(seeds)
-
-            def generation(states, g):
-                return _generation(
-                    task, strategy, mesh, states, task_params, seed_keys, g
-                )
-
-            shapes = jax.eval_shape(generation, states, g0)[1]
+            shapes = jax.eval_shape(generation, states, task_params, seed_keys, g0)[1]
             buffers = jax.tree_util.tree_map(
                 lambda s: jnp.zeros((chunk, *s.shape), s.dtype), shapes
             )
 
             def body(carry):
                 states, buffers, i = carry
-                states, metrics = generation(states, g0 + i)
+                states, metrics = generation(states, task_params, seed_keys, g0 + i)
                 buffers = jax.tree_util.tree_map(
                     lambda b, m: jax.lax.dynamic_update_index_in_dim(b, m, i, 0),
                     buffers,
