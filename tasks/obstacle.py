@@ -447,14 +447,18 @@ class ObstacleAvoidance(Task):
         world, env = self.world, params.env
         k_reset, k_obs, k_net, k_steps = jax.random.split(key, 4)
         wstate = world.reset(k_reset, env)
-        obs = world.observe(k_obs, wstate, env)
-        carry = (wstate, policy.init(k_net), obs.ir, jnp.ones((), bool))
+        carry = (wstate, policy.init(k_net), jnp.ones((), bool))
 
-        def body(carry, k):
-            wstate, pstate, ir, alive = carry
+        # Step t reads the IR with sense_keys[t] at the top of the body, then moves:
+        # the same reads as reading after each move (key k_obs first, then each move's
+        # key), but the sensor code is traced and compiled once, and the read after the
+        # last move, which no step uses, is never made.
+        def body(carry, sense_key):
+            wstate, pstate, alive = carry
+            ir = world.observe(sense_key, wstate, env).ir
             pstate, command, activations = policy.step(pstate, ir)
             command = jnp.clip(jnp.nan_to_num(command), -1.0, 1.0)
-            wstate, obs, info = world.step(k, wstate, command, env)
+            wstate, info = world.advance(wstate, command, env)
             alive = alive & ~info.collided
             m = jnp.maximum(command, 0.0)
             forward = jnp.where(alive, params.alpha * (m[0] + m[1]), 0.0)
@@ -470,9 +474,11 @@ class ObstacleAvoidance(Task):
                 "turning": turning,
                 "reward": forward + turning,
             }
-            return (wstate, pstate, obs.ir, alive), record
+            return (wstate, pstate, alive), record
 
-        _, records = jax.lax.scan(body, carry, jax.random.split(k_steps, self.n_steps))
+        step_keys = jax.random.split(k_steps, self.n_steps)
+        sense_keys = jnp.concatenate([k_obs[None], step_keys[:-1]])
+        _, records = jax.lax.scan(body, carry, sense_keys)
         return records
 
     def score(

@@ -108,6 +108,22 @@ def test_world_methods_equal_module_functions_and_rollout_scans():
     assert int(final.n_collisions) == int(np.asarray(info.collided).sum())
 
 
+def test_step_is_advance_then_observe_at_the_new_pose():
+    key = jax.random.key(4)
+    state = NOISY.reset(key, FORAGING)
+    command = jnp.array([0.9, -0.3])
+    stepped, obs, info = jax.jit(NOISY.step)(key, state, command, FORAGING)
+    moved, moved_info = jax.jit(NOISY.advance)(state, command, FORAGING)
+    read = jax.jit(NOISY.observe)(key, moved, FORAGING)
+    for a, b in zip(
+        jax.tree_util.tree_leaves((stepped, obs, info)),
+        jax.tree_util.tree_leaves((moved, read, moved_info)),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(a, b)
+    assert int(moved.t) == int(state.t) + 1
+
+
 def test_disabled_sensors_give_empty_arrays():
     world = w2.World(
         w2.WorldConfig(ir=False, ground=False, camera=True, camera_pixels=5)

@@ -54,6 +54,7 @@ from jaxevo.envs.world2d.sensors import (
 )
 from jaxevo.envs.world2d.world import (
     World,
+    advance,
     make_params,
     observe,
     reset,
@@ -78,6 +79,7 @@ __all__ = [
     "WorldConfig",
     "WorldParams",
     "WorldState",
+    "advance",
     "box_walls",
     "ens3_arena",
     "epuck",

@@ -13,8 +13,8 @@ config so the key-first shapes ``world.reset(key, params)`` /
 ``world.step(key, state, action, params)`` hold. The functions are jitted (config
 static), so eager calls are fast too; inside a caller's jit they simply inline.
 
-A step moves the robot (``motion.move``), then reads the sensors at the new pose
-(``observe``); the only randomness is the sensor noise, drawn from ``key``.
+A step moves the robot (``advance``, through ``motion.move``), then reads the sensors at
+the new pose (``observe``); the only randomness is the sensor noise, drawn from ``key``.
 """
 
 from __future__ import annotations
@@ -171,14 +171,19 @@ def observe(
 
 
 @functools.partial(jax.jit, static_argnames="config")
-def step(
-    key: jax.Array,
+def advance(
     state: WorldState,
     wheel_command: jax.Array,
     params: WorldParams,
     config: WorldConfig = DEFAULT_CONFIG,
 ):
-    """Advance one control period; returns ``(state, obs, info)`` at the new pose."""
+    """Move the robot one control period without reading the sensors: ``(state, info)``.
+
+    ``step`` is ``advance`` followed by ``observe`` at the new pose. A rollout that reads
+    the sensors at the top of its loop body (``observe`` then ``advance``) traces and
+    compiles the sensor code once instead of twice (once before the loop, once in it),
+    and never makes the final read no step would use.
+    """
     if jnp.shape(wheel_command) != (2,):
         raise ValueError(
             f"wheel_command: expected shape (2,) (left, right in [-1, 1]), got "
@@ -204,7 +209,6 @@ def step(
         collided=collided,
         n_collisions=state.n_collisions + collided.astype(jnp.int32),
     )
-    obs = observe(key, new_state, params, config)
     floor, in_rect, in_circle = S.floor_at(x, y, arena)
     info = StepInfo(
         collided=collided,
@@ -215,7 +219,20 @@ def step(
         in_circle_zone=in_circle,
         in_rect_zone=in_rect,
     )
-    return new_state, obs, info
+    return new_state, info
+
+
+@functools.partial(jax.jit, static_argnames="config")
+def step(
+    key: jax.Array,
+    state: WorldState,
+    wheel_command: jax.Array,
+    params: WorldParams,
+    config: WorldConfig = DEFAULT_CONFIG,
+):
+    """Advance one control period; returns ``(state, obs, info)`` at the new pose."""
+    new_state, info = advance(state, wheel_command, params, config)
+    return new_state, observe(key, new_state, params, config), info
 
 
 @functools.partial(jax.jit, static_argnames="config")
@@ -258,6 +275,10 @@ class World:
     def observe(self, key, state: WorldState, params: WorldParams) -> Obs:
         """Sensor readings at the state's pose."""
         return observe(key, state, params, self.config)
+
+    def advance(self, state: WorldState, wheel_command, params: WorldParams):
+        """Move one control period without a sensor read: ``(state, info)``."""
+        return advance(state, wheel_command, params, self.config)
 
     def rollout(self, key, params: WorldParams, wheel_commands: jax.Array):
         """Open-loop rollout of a command sequence (T, 2) with ``lax.scan``.
