@@ -75,7 +75,7 @@ from jaxevo.genome import (
 from jaxevo.genome.mutation import place_module
 from jaxevo.nets import rectify
 from jaxevo.strategies import structure as _structure  # noqa: F401  (registers "ens3")
-from jaxevo.tasks import EvalResult, Task, register
+from jaxevo.tasks import EvalResult, Task, check_int_fields, register
 
 N_IR = 8
 N_LIGHT = 6
@@ -221,12 +221,7 @@ class Ens3ObstacleAvoidance(Task):
     light = False
 
     def __post_init__(self):
-        for name in ("max_nodes", "n_steps", "n_trials"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(
-                    f"{self.name}: {name} must be an int >= 1, got {value!r}"
-                )
+        check_int_fields(self, ("max_nodes", "n_steps", "n_trials"))
         _ = self.spec
 
     @property

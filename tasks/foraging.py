@@ -88,7 +88,13 @@ from jaxevo.envs.world2d import (
     make_params,
 )
 from jaxevo.genome import RealEncoding
-from jaxevo.tasks import EvalResult, Task, register
+from jaxevo.tasks import (
+    EvalResult,
+    Task,
+    check_choice_fields,
+    check_int_fields,
+    register,
+)
 from tasks.obstacle import NOISE_KINDS, GenomeMap, Policy, draw_replay
 
 SQRT_TERMS = ("abs_diff", "paper")
@@ -210,20 +216,8 @@ class Foraging(Task):
     quick = {"generations": 15, "pop_size": 40, "n_steps": 400, "n_trials": 2}
 
     def __post_init__(self):
-        for name in ("n_steps", "n_trials"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(
-                    f"{self.name}: {name} must be an int >= 1, got {value!r}"
-                )
-        if self.sqrt_term not in SQRT_TERMS:
-            raise ValueError(
-                f"{self.name}: sqrt_term={self.sqrt_term!r}; choose one of {SQRT_TERMS}"
-            )
-        if self.noise not in NOISE_KINDS:
-            raise ValueError(
-                f"{self.name}: noise={self.noise!r}; choose one of {NOISE_KINDS}"
-            )
+        check_int_fields(self, ("n_steps", "n_trials"))
+        check_choice_fields(self, {"sqrt_term": SQRT_TERMS, "noise": NOISE_KINDS})
         if not self.w_max > 0:
             raise ValueError(f"{self.name}: w_max must be > 0, got {self.w_max!r}")
         # Built eagerly (never inside a trace); not a dataclass field.

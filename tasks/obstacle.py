@@ -73,7 +73,13 @@ from jaxevo.envs.world2d import (
 )
 from jaxevo.genome import RealEncoding
 from jaxevo.nets import CTRNN, Additive, AdditiveParams
-from jaxevo.tasks import EvalResult, Task, register
+from jaxevo.tasks import (
+    EvalResult,
+    Task,
+    check_choice_fields,
+    check_int_fields,
+    register,
+)
 
 NETWORKS = ("additive", "ctrnn")
 NOISE_KINDS = ("none", "uniform", "gaussian")
@@ -299,38 +305,17 @@ class ObstacleAvoidance(Task):
     quick = {"generations": 30, "pop_size": 48, "n_steps": 300, "n_trials": 2}
 
     def __post_init__(self):
-        for name in ("n_steps", "n_trials", "ir_rays"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(
-                    f"{self.name}: {name} must be an int >= 1, got {value!r}"
-                )
-        if (
-            isinstance(self.n_hidden, bool)
-            or not isinstance(self.n_hidden, int)
-            or (self.n_hidden < 0)
-        ):
-            raise ValueError(
-                f"{self.name}: n_hidden must be an int >= 0, got {self.n_hidden!r}"
-            )
-        if self.network not in NETWORKS:
-            raise ValueError(
-                f"{self.name}: network={self.network!r}; choose one of {NETWORKS}"
-            )
-        if self.arena_level not in ENS3_LEVELS:
-            raise ValueError(
-                f"{self.name}: arena_level={self.arena_level!r}; choose one of "
-                f"{ENS3_LEVELS}"
-            )
-        if self.recurrence not in RECURRENCES:
-            raise ValueError(
-                f"{self.name}: recurrence={self.recurrence!r}; choose one of "
-                f"{RECURRENCES}"
-            )
-        if self.noise not in NOISE_KINDS:
-            raise ValueError(
-                f"{self.name}: noise={self.noise!r}; choose one of {NOISE_KINDS}"
-            )
+        check_int_fields(self, ("n_steps", "n_trials", "ir_rays"))
+        check_int_fields(self, ("n_hidden",), low=0)
+        check_choice_fields(
+            self,
+            {
+                "network": NETWORKS,
+                "arena_level": ENS3_LEVELS,
+                "recurrence": RECURRENCES,
+                "noise": NOISE_KINDS,
+            },
+        )
         if not (self.w_max > 0 and self.b_max >= 0):
             raise ValueError(f"{self.name}: need w_max > 0 and b_max >= 0")
         # Built eagerly (never inside a trace); not dataclass fields.

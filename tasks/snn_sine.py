@@ -63,7 +63,7 @@ from jaxevo.genome import (
 )
 from jaxevo.nets import SINE_TABLE
 from jaxevo.strategies import structure as _structure  # noqa: F401  (registers "eant")
-from jaxevo.tasks import EvalResult, Task, register
+from jaxevo.tasks import EvalResult, Task, check_int_fields, register
 
 
 @struct.dataclass
@@ -162,12 +162,7 @@ class SnnSine(Task):
             raise ValueError(
                 f"{self.name}: max_nodes must be >= 5, got {self.max_nodes}"
             )
-        for name in ("n_steps", "window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(
-                    f"{self.name}: {name} must be an int >= 1, got {value!r}"
-                )
+        check_int_fields(self, ("n_steps", "window"))
 
     @property
     def spec(self) -> GraphSpec:

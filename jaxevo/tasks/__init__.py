@@ -5,12 +5,20 @@ Paper tasks live in the top-level ``tasks`` package and register themselves on i
 contract a task implements.
 """
 
-from jaxevo.tasks.base import EvalResult, Task, check_task
+from jaxevo.tasks.base import (
+    EvalResult,
+    Task,
+    check_choice_fields,
+    check_int_fields,
+    check_task,
+)
 from jaxevo.tasks.registry import get, load_task_file, names, register, resolve, tasks
 
 __all__ = [
     "EvalResult",
     "Task",
+    "check_choice_fields",
+    "check_int_fields",
     "check_task",
     "get",
     "load_task_file",

@@ -29,7 +29,7 @@ Fitness follows ``jaxevo.types``: maximised, non-finite = invalid.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NamedTuple
@@ -161,6 +161,26 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, tuple | list):
         return [_jsonable(v) for v in value]
     return repr(value)
+
+
+def check_int_fields(task: Task, names: Sequence[str], low: int = 1) -> None:
+    """Raise ValueError (one line) unless every named field of ``task`` is an int >= low."""
+    for name in names:
+        value = getattr(task, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(
+                f"{task.name}: {name} must be an int >= {low}, got {value!r}"
+            )
+
+
+def check_choice_fields(task: Task, choices: Mapping[str, Sequence[Any]]) -> None:
+    """Raise ValueError (one line) unless each field named in ``choices`` is allowed."""
+    for name, allowed in choices.items():
+        value = getattr(task, name)
+        if value not in allowed:
+            raise ValueError(
+                f"{task.name}: {name}={value!r}; choose one of {tuple(allowed)}"
+            )
 
 
 def check_task(task: Task) -> None:
