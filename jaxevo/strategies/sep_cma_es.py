@@ -19,6 +19,7 @@ from flax import struct
 
 from jaxevo.strategies.base import Strategy, StrategyState
 from jaxevo.strategies.cma_es import (
+    CMAESParams,
     _params_from_constants,
     cma_default_constants,
     cma_param_ranges,
@@ -26,18 +27,8 @@ from jaxevo.strategies.cma_es import (
     rank_weights,
 )
 
-
-@struct.dataclass
-class SepCMAESParams:
-    sigma_init: jax.Array
-    weights: jax.Array
-    mu_eff: jax.Array
-    c_mean: jax.Array
-    c_sigma: jax.Array
-    d_sigma: jax.Array
-    c_c: jax.Array
-    c_1: jax.Array
-    c_mu: jax.Array
+# The same constants as full CMA-ES (only c_1 and c_mu get other default values).
+SepCMAESParams = CMAESParams
 
 
 @struct.dataclass
