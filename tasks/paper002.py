@@ -247,6 +247,7 @@ class Paper002Task(Task):
     seeds = 10
     family = ""
     n_motors = 1
+    line_motion = False  # paper 002 C1 overrides: motion along a line
 
     def __post_init__(self):
         _check_choice("network", self.network, NETWORKS)
@@ -390,7 +391,7 @@ class Paper002Task(Task):
             light=False,
             ground=False,
             camera=False,
-            line_motion=False,
+            line_motion=self.line_motion,
             reset_tries=1,
         )
 
@@ -413,6 +414,7 @@ class RLTask(Paper002Task):
 
     family = "rl"
     n_motors = 1
+    line_motion = True  # the robot moves on a line (both wheels get the mean command)
     quick = MappingProxyType(
         {"generations": 30, "pop_size": 32, "seeds": 2, "n_epochs": 1, "n_steps": 100}
     )
@@ -442,17 +444,6 @@ class RLTask(Paper002Task):
     @property
     def n_inputs(self) -> int:
         return len(self.light_sensors) + 3 + 1
-
-    @property
-    def motion_config(self) -> WorldConfig:
-        return WorldConfig(
-            ir=False,
-            light=False,
-            ground=False,
-            camera=False,
-            line_motion=True,
-            reset_tries=1,
-        )
 
     @property
     def vision_config(self) -> WorldConfig:
