@@ -82,7 +82,7 @@ from jaxevo.genome import (
     vector_to_graph,
 )
 from jaxevo.nets import Izhikevich
-from jaxevo.tasks import EvalResult, Task, register
+from jaxevo.tasks import EvalResult, Task, check_int_fields, register
 from jaxevo.types import PRNGKey
 
 ENCODINGS = ("fixed", "graph")
@@ -178,10 +178,7 @@ class OrganismTask(Task):
             )
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}; choose from {list(MODES)}")
-        for name in ("steps", "n_neurons", "n_substeps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{self.name}: {name} must be an int >= 1")
+        check_int_fields(self, ("steps", "n_neurons", "n_substeps"))
         if self.steps % 10:
             raise ValueError(
                 f"{self.name}: steps ({self.steps}) must be a multiple of 10 (ticks "
@@ -420,14 +417,16 @@ class OrganismTask(Task):
 def _evolve(
     key: PRNGKey,
     task: OrganismTask,
-    generations: int,
+    generations: int | None,
     mode: str,
-    strategy: Any,
-    pop_size: int | None,
-    params: OrganismTaskParams | None,
-    strategy_params: Any,
-    record_frames: bool,
+    *,
+    strategy: Any = None,
+    pop_size: int | None = None,
+    params: OrganismTaskParams | None = None,
+    strategy_params: Any = None,
+    record_frames: bool = True,
 ) -> dict[str, Any]:
+    generations = task.generations if generations is None else generations
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; choose from {list(MODES)}")
     if isinstance(strategy, str) or strategy is None:
@@ -534,44 +533,25 @@ def run_online(
       dict with ``strategy``, final ``state``, ``records`` (see ``online_evolution``)
       and ``mode``.
     """
-    generations = task.generations if generations is None else generations
     return _evolve(
         key,
         task,
         generations,
         "online",
-        strategy,
-        pop_size,
-        params,
-        strategy_params,
-        record_frames,
+        strategy=strategy,
+        pop_size=pop_size,
+        params=params,
+        strategy_params=strategy_params,
+        record_frames=record_frames,
     )
 
 
 def run_batched(
-    key: PRNGKey,
-    task: OrganismTask,
-    generations: int | None = None,
-    *,
-    strategy: Any = None,
-    pop_size: int | None = None,
-    params: OrganismTaskParams | None = None,
-    strategy_params: Any = None,
-    record_frames: bool = True,
+    key: PRNGKey, task: OrganismTask, generations: int | None = None, **options
 ) -> dict[str, Any]:
-    """``run_online``'s driver with every evaluation from reset (same records)."""
-    generations = task.generations if generations is None else generations
-    return _evolve(
-        key,
-        task,
-        generations,
-        "batched",
-        strategy,
-        pop_size,
-        params,
-        strategy_params,
-        record_frames,
-    )
+    """``run_online``'s driver (same keyword options, same records) with every
+    evaluation from reset."""
+    return _evolve(key, task, generations, "batched", **options)
 
 
 def run_mode(key: PRNGKey, task: OrganismTask, generations: int | None = None, **kw):
