@@ -2,7 +2,6 @@
 giving ONE line on stderr, exit code 2, no traceback, nothing on disk changed."""
 
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -16,6 +15,7 @@ from jaxevo import checkpoint
 from jaxevo.cli import main
 from jaxevo.runner import make_config, rundir
 from jaxevo.tasks import names
+from tests.cli_checks import expect_error, snapshot
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--pop", "8", "--seeds", "2", "--strategy", "snes", "--chunk", "4",
@@ -34,28 +34,13 @@ def finished(tmp_path_factory):
     return out
 
 
-def _snapshot(path: Path) -> dict:
-    return {
-        str(p.relative_to(path)): p.read_bytes()
-        for p in sorted(path.rglob("*"))
-        if p.is_file() and p.name != rundir.LOCK
-    }
-
-
 def _copy(src: Path, dst: Path) -> Path:
     shutil.copytree(src, dst)
     return dst
 
 
 def _expect_error(capsys, argv, pattern):
-    rc = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert rc == 2, captured.err
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("jaxevo: error: "), lines[0]
-    assert re.search(pattern, lines[0]), lines[0]
-    assert "Traceback" not in captured.err and captured.out == ""
+    expect_error(capsys, argv, pattern, stdout_empty=True)
 
 
 RUN_ERRORS = [
@@ -111,7 +96,7 @@ def test_bad_task_file(capsys, tmp_path):
 
 
 def test_existing_runs_and_files_are_never_touched(capsys, tmp_path, finished):
-    before = _snapshot(finished)
+    before = snapshot(finished)
     afile = tmp_path / "file.txt"
     afile.write_text("keep")
     other = tmp_path / "other"
@@ -140,7 +125,7 @@ def test_existing_runs_and_files_are_never_touched(capsys, tmp_path, finished):
     ]  # fmt: skip
     for argv, pattern in cases:
         _expect_error(capsys, argv, pattern)
-    assert _snapshot(finished) == before
+    assert snapshot(finished) == before
     assert afile.read_text() == "keep" and not other.exists()
     assert not (tmp_path / "r.png").exists()
 
@@ -168,12 +153,12 @@ def test_missing_and_corrupt_run_directories(capsys, tmp_path, finished):
     bad_ckpt = _copy(finished, tmp_path / "bad_ckpt")
     latest = bad_ckpt / rundir.CHECKPOINTS / checkpoint.LATEST
     latest.write_bytes(latest.read_bytes()[:-5])  # a 1-chunk run has no previous
-    before = _snapshot(bad_ckpt)
+    before = snapshot(bad_ckpt)
     _expect_error(
         capsys, ["run", "--resume", bad_ckpt, "--generations", "8"],
         r"no usable checkpoint: .*latest.msgpack is corrupt.*previous.msgpack is missing",
     )  # fmt: skip
-    assert _snapshot(bad_ckpt) == before
+    assert snapshot(bad_ckpt) == before
 
     bad_npz = _copy(finished, tmp_path / "bad_npz")
     (bad_npz / rundir.BEST).write_bytes(b"PK\x03\x04junk")

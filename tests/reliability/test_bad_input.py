@@ -8,7 +8,6 @@ ends bit-identical to an uninterrupted one."""
 import errno
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -20,6 +19,7 @@ import pytest
 from jaxevo import checkpoint
 from jaxevo.cli import main
 from jaxevo.runner import evolve, rundir
+from tests.cli_checks import expect_error, snapshot
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--pop", "8", "--seeds", "2", "--strategy", "snes", "--chunk", "2",
@@ -33,26 +33,6 @@ def finished(tmp_path_factory):
     out = tmp_path_factory.mktemp("bad") / "run"
     assert main([*TOY, "--generations", "4", "--out", str(out)]) == 0
     return out
-
-
-def snapshot(path: Path) -> dict:
-    """Every file's bytes under ``path`` (the lock file aside)."""
-    return {
-        str(p.relative_to(path)): p.read_bytes()
-        for p in sorted(path.rglob("*"))
-        if p.is_file() and p.name != rundir.LOCK
-    }
-
-
-def expect_error(capsys, argv, pattern):
-    rc = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert rc == 2, captured.err
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("jaxevo: error: "), lines[0]
-    assert re.search(pattern, lines[0]), lines[0]
-    assert "Traceback" not in captured.err
 
 
 # (id, argv with {out} = a new run directory, pattern of the one line)
