@@ -3,11 +3,14 @@
 Usage::
 
     python bench/run_all.py [--quick] [--only nets,strategies] [--out DIR]
-        [--neat-gpu-path DIR] [--tensorneat-path DIR]
+        [--neat-gpu-path DIR] [--tensorneat-path DIR] [--max-seconds S]
 
 Each benchmark module exposes ``main(argv) -> Report``; a failing benchmark is reported
 as a row with its error and does not stop the others. With ``--out``, every report is
-written as JSON and the table as Markdown (``results.md``) for bench/RESULTS.md.
+written as JSON and the table as Markdown (``results.md``) for bench/RESULTS.md; both
+are rewritten after each benchmark, so a run cut short (a device's time limit) keeps
+what finished. ``--max-seconds`` starts no benchmark once that many seconds have passed
+and lists the ones left as skipped rows.
 """
 
 from __future__ import annotations
@@ -65,6 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None)
     parser.add_argument("--neat-gpu-path", default=None)
     parser.add_argument("--tensorneat-path", default=None)
+    parser.add_argument(
+        "--max-seconds",
+        type=float,
+        default=None,
+        help="start no benchmark after this many seconds (the rest become skipped rows)",
+    )
     args = parser.parse_args(argv)
     names = [n for n in args.only.split(",") if n]
     unknown = sorted(set(names) - set(BENCHES))
@@ -74,7 +83,15 @@ def main(argv: list[str] | None = None) -> int:
     if out:
         out.mkdir(parents=True, exist_ok=True)
     reports: list[Report] = []
+    started = time.perf_counter()
     for name in names:
+        elapsed = time.perf_counter() - started
+        if args.max_seconds is not None and elapsed > args.max_seconds:
+            rep = Report(name=name)
+            note = f"not started: {elapsed:.0f} s > --max-seconds {args.max_seconds:g}"
+            rep.rows.append(Row(figure="(skipped)", jaxevo=None, note=note))
+            reports.append(rep)
+            continue
         bench_argv = ["--quick"] if args.quick else []
         flag = PATH_FLAGS.get(name)
         path = getattr(args, flag.lstrip("-").replace("-", "_")) if flag else None
@@ -93,12 +110,23 @@ def main(argv: list[str] | None = None) -> int:
             rep.rows.append(Row(figure="(failed)", jaxevo=None, note=repr(exc)[:200]))
             reports.append(rep)
         print(f"## {name} took {time.perf_counter() - t0:.1f} s", flush=True)
-    text = f"Device: {device_name()}\n\n" + table(reports)
+        if out:
+            _write(out, reports)
+    text = _write(out, reports) if out else _text(reports)
     print(text)
-    if out:
-        (out / "results.md").write_text(text + "\n")
-        (out / "all.json").write_text(json.dumps([r.to_json() for r in reports]))
     return 0
+
+
+def _text(reports: list[Report]) -> str:
+    return f"Device: {device_name()}\n\n" + table(reports)
+
+
+def _write(out: Path, reports: list[Report]) -> str:
+    """(Re)write results.md and all.json with the reports so far; returns the table."""
+    text = _text(reports)
+    (out / "results.md").write_text(text + "\n")
+    (out / "all.json").write_text(json.dumps([r.to_json() for r in reports]))
+    return text
 
 
 if __name__ == "__main__":
