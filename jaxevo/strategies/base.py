@@ -393,14 +393,22 @@ def all_finite(tree: PyTree) -> jax.Array:
 
 
 def introduces_non_finite(old: PyTree, new: PyTree) -> jax.Array:
-    """True if some float that is finite in ``old`` is not finite in ``new``."""
-    flags = [
-        jnp.any(jnp.isfinite(a) & ~jnp.isfinite(b))
+    """True if some float that is finite in ``old`` is not finite in ``new``.
+
+    The float leaves are joined into one vector per tree and checked in one reduction
+    (one fused kernel, where a reduction per leaf cost a kernel each).
+    """
+    pairs = [
+        (a, b)
         for a, b in zip(
             jax.tree_util.tree_leaves(old), jax.tree_util.tree_leaves(new), strict=True
         )
         if hasattr(b, "dtype") and jnp.issubdtype(b.dtype, jnp.inexact)
     ]
-    if not flags:
+    if not pairs:
         return jnp.asarray(False)
-    return jnp.any(jnp.stack(flags))
+
+    def finite(leaves):
+        return jnp.concatenate([jnp.ravel(jnp.isfinite(x)) for x in leaves])
+
+    return jnp.any(finite([a for a, _ in pairs]) & ~finite([b for _, b in pairs]))
