@@ -97,8 +97,11 @@ def build_init(task: Any, strategy: Any, mesh: Mesh) -> Callable:
     return _cached("init", task, strategy, (mesh.devices.size,), build)
 
 
-def _generation(task, strategy, mesh, states, task_params, seed_keys, g):
-    """One generation for all (S, R): ask, sharded evaluation, tell, metrics."""
+def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys, g):
+    """One generation for all (S, R): ask, sharded evaluation, tell, metrics.
+
+    The evaluation batch (S, R, P) is split over the mesh along ``shard_axis``.
+    """
     replicated = NamedSharding(mesh, PartitionSpec())
     gen_keys = jax.vmap(lambda k: generation_key(k, g))(seed_keys)
     ask_keys, eval_keys = jax.vmap(lambda k: tuple(jax.random.split(k)))(gen_keys)
@@ -106,7 +109,7 @@ def _generation(task, strategy, mesh, states, task_params, seed_keys, g):
     genomes = jax.lax.with_sharding_constraint(genomes, replicated)
     pop = genomes.shape[2]
     ind_keys = jax.vmap(lambda k: jax.random.split(k, pop))(eval_keys)
-    sharded = NamedSharding(mesh, PartitionSpec(None, None, POP_AXIS))
+    sharded = NamedSharding(mesh, PartitionSpec(*[None] * shard_axis, POP_AXIS))
     if hasattr(task, "at_generation"):  # e.g. an organism undocking mid-run
         task_params = jax.vmap(task.at_generation, (0, None))(task_params, g)
     results = jax.vmap(
@@ -176,7 +179,9 @@ def _metrics(fitness, states, strategy_metrics, results) -> dict[str, jax.Array]
     return metrics
 
 
-def build_chunk(task: Any, strategy: Any, mesh: Mesh, chunk: int) -> Callable:
+def build_chunk(
+    task: Any, strategy: Any, mesh: Mesh, chunk: int, shard_axis: int = 2
+) -> Callable:
     """jitted ``run(states, task_params, seeds, g0, n) -> (states, metrics)``.
 
     Runs generations ``g0 .. g0 + n - 1`` (``n <= chunk``) in one ``lax.while_loop``
@@ -189,7 +194,7 @@ def build_chunk(task: Any, strategy: Any, mesh: Mesh, chunk: int) -> Callable:
     def build():
         # A jitted generation is traced once: eval_shape (for the metric buffers) and
         # the loop body below reuse the same trace instead of tracing it twice.
-        generation = jax.jit(partial(_generation, task, strategy, mesh))
+        generation = jax.jit(partial(_generation, task, strategy, mesh, shard_axis))
 
         def run(states, task_params, seeds, g0, n):
             seed_keys = jax.vmap(jax.random.key)(seeds)
@@ -215,7 +220,8 @@ def build_chunk(task: Any, strategy: Any, mesh: Mesh, chunk: int) -> Callable:
 
         return jax.jit(run)
 
-    return _cached("chunk", task, strategy, (mesh.devices.size, chunk), build)
+    sizes = (mesh.devices.size, chunk, shard_axis)
+    return _cached("chunk", task, strategy, sizes, build)
 
 
 def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None:

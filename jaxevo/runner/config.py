@@ -249,7 +249,7 @@ class Plan:
         strategy_params: strategy params stacked over sweep points, leading axis S.
         points: the sweep points, key -> value, one dict per point.
         seeds: int32 array (R,).
-        n_devices: devices sharding the population.
+        n_devices: devices sharding the evaluation (along ``shard_axis``).
     """
 
     config: RunConfig
@@ -268,6 +268,15 @@ class Plan:
     @property
     def n_seeds(self) -> int:
         return len(self.seeds)
+
+    @property
+    def shard_axis(self) -> int:
+        """Evaluation batch axis split over the devices: 0 sweep points, 1 seeds, 2 pop."""
+        from jaxevo.runner import sharding
+
+        return sharding.shard_axis(
+            self.n_devices, self.config.pop_size, self.n_seeds, self.n_points
+        )
 
 
 def make_strategy(config: RunConfig, task: Task) -> Any:
@@ -356,7 +365,9 @@ def resolve(config: RunConfig, task: Task | None = None) -> Plan:
             raise ValueError(f"sweep of {key!r} has no values")
     points = P.sweep_points(config.sweep)
     per_point = [params_for_point(task, strategy, config, pt) for pt in points]
-    n_devices = sharding.check_devices(config.devices, config.pop_size)
+    n_devices = sharding.check_devices(
+        config.devices, config.pop_size, len(config.seeds), len(points)
+    )
     return Plan(
         config=config,
         task=task,

@@ -26,7 +26,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 
 import jaxevo
 from jaxevo import checkpoint
-from jaxevo.runner import compiled, distributed, rundir
+from jaxevo.runner import compiled, distributed, rundir, sharding
 from jaxevo.runner.config import Plan, RunConfig, make_config, resolve
 from jaxevo.tasks import Task
 from jaxevo.types import PyTree
@@ -230,7 +230,7 @@ def _on_device(plan: Plan, fn: Callable, *args: Any) -> Any:
             pop_size=plan.config.pop_size,
             n_points=plan.n_points,
             n_seeds=plan.n_seeds,
-            n_devices=plan.n_devices,
+            n_devices=plan.n_devices if plan.shard_axis == 2 else 1,
             used_bytes=compiled.program_bytes(fn, *args),
             limit_bytes=compiled.device_memory_limit(),
             accepts=lambda pop: _strategy_accepts(plan.strategy, pop),
@@ -302,7 +302,9 @@ def _loop(
         states = _init_states(plan, mesh)
     else:
         states = jax.device_put(states, replicated)
-    run_chunk = compiled.build_chunk(plan.task, plan.strategy, mesh, config.chunk)
+    run_chunk = compiled.build_chunk(
+        plan.task, plan.strategy, mesh, config.chunk, plan.shard_axis
+    )
     names = _metric_names(plan, states, task_params, seeds, run_chunk)
     if history and set(history) != set(names):
         raise checkpoint.CheckpointError(
@@ -509,6 +511,7 @@ def make_summary(
         "pop_size": plan.config.pop_size,
         "seeds": list(plan.config.seeds),
         "devices": plan.n_devices,
+        "sharded_over": sharding.BATCH_AXES[plan.shard_axis],
         "device_kind": jax.local_devices()[0].device_kind,
         "wall_s": round(wall_s, 3),
         "jaxevo_version": jaxevo.__version__,

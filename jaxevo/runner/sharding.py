@@ -4,8 +4,11 @@ DESIGN.md "Scale": one ``jax.sharding.Mesh`` with axis ``"pop"`` and ``NamedShar
 along the population. In a single process the mesh holds the first ``n`` local devices;
 after ``jax.distributed.initialize`` (``jaxevo.runner.distributed``) it holds the same
 number of devices from every process, ordered by process, so one SPMD program spans all
-hosts. The compiled run (``jaxevo.runner.compiled``) shards only the evaluation along
-``"pop"``; ask / tell and the (sweep point, replication) axes run replicated.
+hosts. The compiled run (``jaxevo.runner.compiled``) shards only the evaluation, whose
+batch is (sweep points S, replications R, population P); ask / tell run replicated.
+The mesh axis splits P when the device count divides it, else R, else S
+(``shard_axis``): a population of 100 with 8 replications runs on 8 devices, one
+replication each.
 
 CPU fake devices (``XLA_FLAGS=--xla_force_host_platform_device_count=N``, the tests' way
 to simulate several devices) share one XLA:CPU thread pool whose size defaults to the
@@ -35,6 +38,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 POP_AXIS = "pop"
+# The evaluation batch's axes, in array order (S, R, P), as the CLI names them.
+BATCH_AXES = ("sweep points", "seeds", "pop")
 _FORCE_DEVICES = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
 
 
@@ -105,6 +110,15 @@ def host_device_env(
     return out
 
 
+def shard_axis(n_devices: int, pop_size: int, n_seeds: int = 1, n_points: int = 1):
+    """The evaluation batch axis (0 = sweep points, 1 = seeds, 2 = population) that
+    ``n_devices`` split evenly: the population first, None if no axis divides."""
+    for axis, size in ((2, pop_size), (1, n_seeds), (0, n_points)):
+        if size % n_devices == 0:
+            return axis
+    return None
+
+
 def plan_devices(
     requested: int | None,
     pop_size: int,
@@ -112,12 +126,15 @@ def plan_devices(
     n_global: int,
     n_local: int,
     n_processes: int,
+    n_seeds: int = 1,
+    n_points: int = 1,
 ) -> int:
-    """How many devices shard a population of ``pop_size``; ValueError (one line).
+    """How many devices shard the evaluation; ValueError (one line).
 
     Args:
         requested: ``RunConfig.devices`` (None = every device of every process).
-        pop_size: individuals per population.
+        pop_size, n_seeds, n_points: the evaluation batch (P, R, S); one of them must
+            be divisible by the device count (see ``shard_axis``).
         n_global, n_local, n_processes: ``jax.device_count()``,
             ``jax.local_device_count()``, ``jax.process_count()``.
     Returns:
@@ -136,17 +153,27 @@ def plan_devices(
             f"and at most their {n_global} devices; use --devices "
             f"{', '.join(str(c) for c in counts)} or leave it unset"
         )
-    if pop_size % n_devices:
+    if shard_axis(n_devices, pop_size, n_seeds, n_points) is None:
         lower = pop_size - pop_size % n_devices
+        step = n_processes  # a mesh takes the same number from every process
+        fits = [
+            d
+            for d in range(step, n_devices, step)
+            if shard_axis(d, pop_size, n_seeds, n_points) is not None
+        ]
+        fewer = f" or --devices {max(fits)}" if fits else ""
         raise ValueError(
             f"pop {pop_size} is not divisible by the {n_devices} devices it is "
-            f"sharded over; use a multiple of {n_devices} (e.g. {max(lower, n_devices)} "
-            f"or {lower + n_devices}) or --devices 1"
+            f"sharded over, nor are the {n_seeds} seeds or {n_points} sweep points; "
+            f"use a multiple of {n_devices} (e.g. --pop {max(lower, n_devices)} or "
+            f"{lower + n_devices}, or --seeds {n_devices}){fewer}"
         )
     return n_devices
 
 
-def check_devices(requested: int | None, pop_size: int) -> int:
+def check_devices(
+    requested: int | None, pop_size: int, n_seeds: int = 1, n_points: int = 1
+) -> int:
     """``plan_devices`` for this process's JAX runtime (see there)."""
     return plan_devices(
         requested,
@@ -154,6 +181,8 @@ def check_devices(requested: int | None, pop_size: int) -> int:
         n_global=jax.device_count(),
         n_local=jax.local_device_count(),
         n_processes=jax.process_count(),
+        n_seeds=n_seeds,
+        n_points=n_points,
     )
 
 

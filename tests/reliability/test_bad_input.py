@@ -93,8 +93,9 @@ def test_bad_command_line(capsys, tmp_path, argv, pattern):
 
 
 @pytest.mark.parametrize("pop, devices, pattern", [
-    (6, None, r"pop 6 is not divisible by the 4 devices it is sharded over; use a "
-              r"multiple of 4 \(e.g. 4 or 8\) or --devices 1"),
+    (6, None, r"pop 6 is not divisible by the 4 devices it is sharded over, nor are "
+              r"the \d+ seeds or 1 sweep points; use a multiple of 4 \(e.g. --pop 4 "
+              r"or 8, or --seeds 4\) or --devices 3$"),
     (8, 3, r"pop 8 is not divisible by the 3 devices"),
     (8, 5, r"devices=5 but only 4 local device"),
 ])  # fmt: skip

@@ -21,8 +21,8 @@ def _oom_chunk(monkeypatch, limit_fraction):
     real_build = compiled.build_chunk
     seen = {}
 
-    def build(task, strategy, mesh, chunk):
-        real = real_build(task, strategy, mesh, chunk)
+    def build(task, strategy, mesh, chunk, *more):
+        real = real_build(task, strategy, mesh, chunk, *more)
 
         def run(*args):
             leaves = jax.tree_util.tree_leaves(args)

@@ -402,7 +402,7 @@ def test_four_fake_cpu_devices_equal_one_device(tmp_path, single_runs, cache_env
             single.best_genomes[0, 0],
         )
     bad = subprocess.run(
-        [*base, "--pop", "6", "--out", str(tmp_path / "bad")],
+        [*base, "--pop", "6", "--seeds", "3", "--out", str(tmp_path / "bad")],
         env=env, cwd=tmp_path, capture_output=True, timeout=300,
     )  # fmt: skip
     assert bad.returncode == 2

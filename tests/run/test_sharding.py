@@ -76,7 +76,7 @@ def test_plan_devices_defaults_to_every_device_of_every_process():
     ("requested", "pop", "counts", "message"),
     [
         (8, 8, (4, 4, 1), "devices=8 but only 4 local device(s) exist; use --devices 1..4"),
-        (None, 6, (4, 4, 1), "pop 6 is not divisible by the 4 devices it is sharded over; use a multiple of 4 (e.g. 4 or 8) or --devices 1"),
+        (None, 6, (4, 4, 1), "pop 6 is not divisible by the 4 devices it is sharded over, nor are the 1 seeds or 1 sweep points; use a multiple of 4 (e.g. --pop 4 or 8, or --seeds 4) or --devices 3"),
         (3, 8, (4, 2, 2), "devices=3 must be a multiple of the 2 processes and at most their 4 devices; use --devices 2, 4 or leave it unset"),
         (6, 12, (4, 2, 2), "devices=6 must be a multiple of the 2 processes"),
         (None, 10, (4, 2, 2), "pop 10 is not divisible by the 4 devices"),
@@ -155,3 +155,45 @@ def test_cmaes_on_four_fake_devices_finishes_and_equals_one_device(
     assert proc.returncode == 0, proc.stderr.decode()[-2000:]
     assert json.loads((out / rundir.SUMMARY).read_text())["devices"] == 4
     assert_same_as(out, cma_one_device)
+
+
+# SNES on toy-reach, 2 speeds x 4 seeds, pop 6: 4 devices divide only the seeds, 2 devices
+# with pop 5 and 1 seed only the sweep points.
+FALLBACK_RUNS = {
+    "seeds": dict(pop_size=6, seeds=4, devices=4),
+    "sweep points": dict(pop_size=5, seeds=1, devices=2),
+}
+FALLBACK = dict(generations=4, strategy="snes", chunk=2, sweep={"env.speed": SPEEDS})
+
+
+def test_plan_falls_back_to_seeds_then_sweep_points():
+    assert sharding.shard_axis(4, 8, 3, 1) == 2
+    assert sharding.shard_axis(4, 6, 4, 1) == 1
+    assert sharding.shard_axis(2, 5, 1, 2) == 0
+    assert sharding.shard_axis(4, 6, 3, 2) is None
+    assert (
+        sharding.plan_devices(None, 6, n_global=4, n_local=4, n_processes=1, n_seeds=4)
+        == 4
+    )
+
+
+def test_seed_and_sweep_sharding_equal_one_device_bit_for_bit(tmp_path):
+    code = (
+        "import json, sys; from jaxevo.runner import evolve; "
+        "runs = json.loads(sys.argv[1]); base = json.loads(sys.argv[2]); "
+        "[evolve('toy-reach', out=sys.argv[3] + '/' + name, **base, **kw) "
+        "for name, kw in runs.items()]"
+    )
+    env = subprocess_env(XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    proc = subprocess.run(
+        [sys.executable, "-c", code, json.dumps(FALLBACK_RUNS), json.dumps(FALLBACK),
+         str(tmp_path)],
+        env=env, cwd=tmp_path, capture_output=True, timeout=TIMEOUT_S,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr.decode()[-2000:]
+    for name, kw in FALLBACK_RUNS.items():
+        summary = json.loads((tmp_path / name / rundir.SUMMARY).read_text())
+        assert summary["devices"] == kw["devices"]
+        assert summary["sharded_over"] == name
+        one = {k: v for k, v in kw.items() if k != "devices"}
+        assert_same_as(tmp_path / name, evolve("toy-reach", **FALLBACK, **one))
