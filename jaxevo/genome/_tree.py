@@ -6,6 +6,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxevo.types import PyTree
 
@@ -37,8 +38,10 @@ def broadcast_like(tree: PyTree, template: PyTree, what: str) -> PyTree:
             f"got {jax.tree_util.tree_structure(tree)}, "
             f"expected {jax.tree_util.tree_structure(template)}"
         )
+    # NumPy, not jnp: built once per encoding outside any trace, and eager jnp ops
+    # would each compile a small program (a second of `import tasks`).
     return jax.tree.map(
-        lambda x, t: jnp.broadcast_to(jnp.asarray(x), jnp.shape(t)), tree, template
+        lambda x, t: np.broadcast_to(np.asarray(x), np.shape(t)), tree, template
     )
 
 
@@ -59,5 +62,7 @@ def net_template(net: Any) -> tuple[PyTree, PyTree, PyTree]:
     low, high = net.param_ranges()
     low = broadcast_like(low, shapes, "param_ranges()[0]")
     high = broadcast_like(high, shapes, "param_ranges()[1]")
-    template = jax.tree.map(lambda x, s: jnp.asarray(x).astype(s.dtype), low, shapes)
+    template = jax.tree.map(
+        lambda x, s: jnp.asarray(np.asarray(x, s.dtype)), low, shapes
+    )
     return template, low, high

@@ -27,6 +27,12 @@ def _is_integer_dtype(dtype: Any) -> bool:
     return bool(jnp.issubdtype(dtype, jnp.integer) or jnp.issubdtype(dtype, jnp.bool_))
 
 
+def _flat_numpy(tree: PyTree, dtype: Any) -> np.ndarray:
+    """The leaves of ``tree`` raveled and joined in ``ravel_pytree``'s order (NumPy)."""
+    leaves = [np.ravel(np.asarray(x)).astype(dtype) for x in jax.tree.leaves(tree)]
+    return np.concatenate(leaves) if leaves else np.zeros((0,), dtype)
+
+
 class RealEncoding:
     """Flat float32 genome of the evolvable entries of a params pytree, with ranges.
 
@@ -58,8 +64,8 @@ class RealEncoding:
         low_tree = broadcast_like(low, template, "low")
         high_tree = broadcast_like(high, template, "high")
         flat_template, self._unravel = ravel_pytree(template)
-        flat_low = np.asarray(ravel_pytree(low_tree)[0], dtype=np.float32)
-        flat_high = np.asarray(ravel_pytree(high_tree)[0], dtype=np.float32)
+        flat_low = _flat_numpy(low_tree, np.float32)
+        flat_high = _flat_numpy(high_tree, np.float32)
         if not (np.all(np.isfinite(flat_low)) and np.all(np.isfinite(flat_high))):
             raise ValueError(
                 "RealEncoding ranges must be finite; got NaN or Inf bounds"
@@ -69,15 +75,12 @@ class RealEncoding:
         is_int_tree = jax.tree.map(
             lambda t: np.full(t.shape, _is_integer_dtype(t.dtype)), template
         )
-        flat_is_int = np.asarray(ravel_pytree(is_int_tree)[0]) > 0
+        flat_is_int = _flat_numpy(is_int_tree, bool)
         if evolvable is None:
             flat_evolvable = flat_low < flat_high
         else:
             evolvable_tree = broadcast_like(evolvable, template, "evolvable")
-            evolvable_tree = jax.tree.map(
-                lambda e: jnp.asarray(e, bool), evolvable_tree
-            )
-            flat_evolvable = np.asarray(ravel_pytree(evolvable_tree)[0]) > 0
+            flat_evolvable = _flat_numpy(evolvable_tree, bool)
         self._index = np.flatnonzero(flat_evolvable).astype(np.int32)
         self._flat_template = jnp.asarray(flat_template, jnp.float32)
         self._is_int = jnp.asarray(flat_is_int[self._index])
