@@ -110,7 +110,9 @@ def host_device_env(
     return out
 
 
-def shard_axis(n_devices: int, pop_size: int, n_seeds: int = 1, n_points: int = 1):
+def shard_axis(
+    n_devices: int, pop_size: int, n_seeds: int = 1, n_points: int = 1
+) -> int | None:
     """The evaluation batch axis (0 = sweep points, 1 = seeds, 2 = population) that
     ``n_devices`` split evenly: the population first, None if no axis divides."""
     for axis, size in ((2, pop_size), (1, n_seeds), (0, n_points)):
