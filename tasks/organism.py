@@ -31,8 +31,9 @@ Modes:
 
 - batched (what ``jaxevo run`` does): every organism of a generation is evaluated from
   reset in parallel. The runner passes the generation through ``Task.at_generation``,
-  so the disrupted organism undocks at ``task.undock_generation`` (its modules then
-  share the organism's fitness, the mean over its parts weighted by size);
+  so the disrupted organism undocks at ``task.undock_generation``; from then on the
+  per-module strategy credits each module its own part's fitness (``module_fitness``
+  of the ``EvalResult``), while the logged fitness is the mean over the modules;
   ``task.undocked=true`` evaluates the parts apart from the start.
 - online (``run_online``, the paper's): the evaluations of a generation follow each
   other on one organism that is never reset (``jaxevo.envs.organism.online``);
@@ -355,9 +356,16 @@ class OrganismTask(Task):
         return params.replace(undocked=params.undocked | due)
 
     def evaluate(self, key, genome, params) -> EvalResult:
-        fitness, _, terms, _ = self.episode(key, genome, params, params.undocked)
+        """Fitness of one organism; an organism that can undock also gives each
+        module's credit (its part's fitness once undocked), which the per-module
+        strategy reads, so ``jaxevo run organism-disrupted`` credits parts as the
+        paper does."""
+        fitness, modules, terms, _ = self.episode(key, genome, params, params.undocked)
         return EvalResult(
-            fitness=fitness, terms=terms, network_size=self.network_size(genome)
+            fitness=fitness,
+            terms=terms,
+            network_size=self.network_size(genome),
+            module_fitness=modules if self.env.n_parts > 1 else None,
         )
 
     def rollout(self, key, genome, params) -> dict[str, jax.Array]:

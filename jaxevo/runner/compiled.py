@@ -112,16 +112,31 @@ def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys
     sharded = NamedSharding(mesh, PartitionSpec(*[None] * shard_axis, POP_AXIS))
     if hasattr(task, "at_generation"):  # e.g. an organism undocking mid-run
         task_params = jax.vmap(task.at_generation, (0, None))(task_params, g)
+
+    def evaluate(key, genome, params):
+        result = task.evaluate(key, genome, params)
+        if strategy.accepts_module_fitness:
+            return result
+        return result._replace(module_fitness=None)  # nothing reads it: not gathered
+
     results = jax.vmap(
-        jax.vmap(jax.vmap(task.evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
+        jax.vmap(jax.vmap(evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
     )(ind_keys, jax.lax.with_sharding_constraint(genomes, sharded), task_params)
     results = _gather(results, replicated)
     fitness = results.fitness.astype(jnp.float32)
+    credit = fitness
+    if results.module_fitness is not None:  # (S, R, P, M): one value per module
+        credit = results.module_fitness.astype(jnp.float32)
     if jnp.issubdtype(genomes.dtype, jnp.inexact):
         finite_genome = jnp.all(jnp.isfinite(genomes), axis=-1)
         fitness = jnp.where(finite_genome, fitness, WORST_FITNESS)
+        credit = jnp.where(
+            finite_genome.reshape(finite_genome.shape + (1,) * (credit.ndim - 3)),
+            credit,
+            WORST_FITNESS,
+        )
     states, strategy_metrics = jax.vmap(jax.vmap(strategy.tell))(
-        states, genomes, fitness
+        states, genomes, credit
     )
     states = jax.lax.with_sharding_constraint(states, replicated)
     metrics = _metrics(fitness, states, strategy_metrics, results)
@@ -138,11 +153,16 @@ def _gather(results, replicated):
     changed float32 results in the last bit).
     """
     leaves, treedef = jax.tree_util.tree_flatten(jax.lax.optimization_barrier(results))
-    packed = jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves], axis=-1)
+    batch = leaves[0].shape[:3]  # (S, R, P); a leaf may add one axis (module_fitness)
+    columns = [jnp.reshape(jnp.asarray(x, jnp.float32), (*batch, -1)) for x in leaves]
+    packed = jnp.concatenate(columns, axis=-1)
     packed = jax.lax.with_sharding_constraint(packed, replicated)
-    return jax.tree_util.tree_unflatten(
-        treedef, [packed[..., i] for i in range(len(leaves))]
-    )
+    out, start = [], 0
+    for leaf, column in zip(leaves, columns, strict=True):
+        width = column.shape[-1]
+        out.append(jnp.reshape(packed[..., start : start + width], leaf.shape))
+        start += width
+    return jax.tree_util.tree_unflatten(treedef, out)
 
 
 def _metrics(fitness, states, strategy_metrics, results) -> dict[str, jax.Array]:
@@ -245,6 +265,12 @@ def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None
                 f"task {task.name!r}: evaluate must return a scalar {name}, "
                 f"got shape {value.shape}"
             )
+    modules = out.module_fitness
+    if modules is not None and len(modules.shape) != 1:
+        raise ValueError(
+            f"task {task.name!r}: module_fitness must have shape (n_modules,), got "
+            f"{modules.shape}"
+        )
 
 
 class DeviceMemoryError(RuntimeError):

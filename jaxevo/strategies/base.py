@@ -99,6 +99,9 @@ class Strategy:
     #: whether ``init`` takes a whole first population (GAs); distribution strategies
     #: set it False and start from ``init_genome`` (their mean) only.
     accepts_init_population: ClassVar[bool] = True
+    #: whether ``tell`` also takes fitness (pop_size, n_modules), one value per module
+    #: (``per-module``); the runner then passes a task's ``module_fitness``.
+    accepts_module_fitness: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         for name in ("pop_size", "genome_size"):

@@ -90,6 +90,7 @@ class PerModule(Strategy):
 
     skip_update_if_all_invalid = False  # the base strategies guard their own states
     guard_non_finite = False
+    accepts_module_fitness = True  # tell takes (pop_size, n_modules) credit
 
     def __post_init__(self) -> None:
         if self.genome_kind not in GENOME_KINDS:

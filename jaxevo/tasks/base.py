@@ -53,11 +53,16 @@ class EvalResult(NamedTuple):
         fitness: the maximised fitness; non-finite marks the individual invalid.
         terms: each named fitness term (logged as a ``term_<name>`` metrics column).
         network_size: a size measure of the decoded network (e.g. active connections).
+        module_fitness: optional (n_modules,) credit of each module, for a strategy
+            with one population per module (``per-module``): an organism that has
+            undocked credits each module its own part's fitness. Other strategies use
+            ``fitness`` only.
     """
 
     fitness: jax.Array
     terms: Mapping[str, jax.Array]
     network_size: jax.Array
+    module_fitness: jax.Array | None = None
 
 
 class Task:

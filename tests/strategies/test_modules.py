@@ -6,6 +6,8 @@ loop == scan, same key -> same result and NaN handling via its registry example.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -13,6 +15,7 @@ import pytest
 
 import jaxevo.strategies as S
 from jaxevo.strategies.modules import PerModule
+from jaxevo.tasks import EvalResult, Task
 
 N_MODULES, D, POP = 3, 2, 8
 TARGET = 0.5
@@ -215,3 +218,47 @@ def test_bad_fitness_shape_raises():
     genomes, state = strategy.ask(jax.random.key(1), state)
     with pytest.raises(ValueError, match=r"\(8,\) or \(8, 3\)"):
         strategy.tell(state, genomes, jnp.zeros((POP, 2)))
+
+
+@dataclasses.dataclass(frozen=True)
+class _TwoParts(Task):
+    """Two modules of 2 genes; each module's credit is its own distance to 0.5, the
+    organism's fitness looks at module 1 only (as a part that undocked would)."""
+
+    with_credit: bool = True
+
+    name = "two-parts"
+    description = "per-module credit through the runner"
+    strategy = "per-module"
+    strategy_options = {"n_modules": 2, "base": "ga"}
+
+    @property
+    def genome_size(self):
+        return 4
+
+    def default_params(self):
+        return {"target": jnp.float32(0.5)}
+
+    def evaluate(self, key, genome, params):
+        credit = -jnp.sum((genome.reshape(2, 2) - params["target"]) ** 2, axis=1)
+        return EvalResult(
+            fitness=credit[1],
+            terms={},
+            network_size=jnp.float32(4.0),
+            module_fitness=credit if self.with_credit else None,
+        )
+
+
+def test_the_runner_credits_each_module_its_task_module_fitness():
+    from jaxevo.runner import evolve
+
+    def module_0_distance(task):
+        result = evolve(task, generations=40, pop_size=16, seed=3)
+        best = np.asarray(result.best_genomes[0, 0])
+        return float(np.sum((best[:2] - 0.5) ** 2)), result
+
+    with_credit, result = module_0_distance(_TwoParts())
+    without, _ = module_0_distance(_TwoParts(with_credit=False))
+    # Module 0 converges only on its own credit; on the organism's fitness it drifts.
+    assert with_credit < 0.01 < 0.05 < without
+    assert float(result.metrics["best_so_far"][-1, 0, 0]) > -0.01

@@ -4,6 +4,7 @@ seconds from the persistent cache), and their static checks."""
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -45,6 +46,12 @@ def test_task_runs_two_generations_through_the_runner(name):
             (3 * apart["term_part0"] + 2 * apart["term_part1"]) / 5,
             rtol=1e-5,
         )
+        # ... and each module's credit, which the per-module strategy reads
+        genome = jax.ShapeDtypeStruct((task.genome_size,), jnp.float32)
+        out = jax.eval_shape(
+            task.evaluate, jax.random.key(0), genome, task.default_params()
+        )
+        assert out.module_fitness.shape == (task.n_modules,)
 
 
 def test_distance_fitness_is_selected_by_name_and_weights():
