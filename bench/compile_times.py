@@ -38,12 +38,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-try:
-    from bench.common import Report, Row, arg_parser, finish
-except ImportError:  # run as a script: python bench/compile_times.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from bench.common import Report, Row, arg_parser, finish
-
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from bench.common import Report, Row, arg_parser, finish
 from jaxevo import tasks as task_registry
 from jaxevo.runner import compiled
 from jaxevo.runner.config import make_config, resolve

@@ -50,27 +50,16 @@ import numpy as np
 
 from jaxevo import nets
 
-try:
-    from bench.common import (
-        Report,
-        Row,
-        arg_parser,
-        cpu_load_note,
-        cpu_seconds_per_call,
-        finish,
-        time_call,
-    )
-except ImportError:  # run as a script: python bench/nets.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from bench.common import (
-        Report,
-        Row,
-        arg_parser,
-        cpu_load_note,
-        cpu_seconds_per_call,
-        finish,
-        time_call,
-    )
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from bench.common import (
+    Report,
+    Row,
+    arg_parser,
+    cpu_load_note,
+    cpu_seconds_per_call,
+    finish,
+    time_call,
+)
 
 N_NEURONS = 10
 N_INPUTS = 5

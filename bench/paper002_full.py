@@ -29,11 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-try:
-    from bench.common import Report, Row, arg_parser, finish, time_call
-except ImportError:  # run as a script: python bench/paper002_full.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from bench.common import Report, Row, arg_parser, finish, time_call
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from bench.common import Report, Row, arg_parser, finish, time_call
 
 TASKS = ("rl-ctrnn", "rl-pnn", "lightswitch-ctrnn", "lightswitch-pnn")
 FULL = {"generations": 100, "pop_size": 100, "seeds": 10, "chunk": 10}
