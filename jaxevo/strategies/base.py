@@ -273,22 +273,11 @@ class Strategy:
             )
         genomes = genomes.astype(self.dtype)
         fitness = jnp.asarray(fitness, jnp.float32)
-        valid = is_valid_fitness(fitness)
-        update_genomes = genomes
+        valid, _, update_genomes = self.screen(genomes, fitness)
         if self.genome_kind == "real":
-            # A genome with a NaN / inf gene is invalid whatever its fitness; the
-            # update reads finite genes only (non-finite ones as 0, all clipped into
-            # the bounds), so asked genomes reach it unchanged.
-            finite = jnp.isfinite(genomes)
-            valid = valid & jnp.all(finite, axis=1)
-            update_genomes = self.clip(jnp.where(finite, genomes, 0.0))
+            update_genomes = self.clip(update_genomes)  # asked genomes stay unchanged
         clean = jnp.where(valid, fitness, WORST_FITNESS)
         metrics = fitness_metrics(clean, valid)
-
-        idx = jnp.argmax(clean)
-        improved = clean[idx] > state.best_fitness
-        best_fitness = jnp.where(improved, clean[idx], state.best_fitness)
-        best_genome = jnp.where(improved, genomes[idx], state.best_genome)
 
         new = self._tell(state, update_genomes, clean, valid)
         keep = jnp.asarray(False)
@@ -301,13 +290,25 @@ class Strategy:
             )
         if self.skip_update_if_all_invalid or self.guard_non_finite:
             new = tree_where(keep, state, new)
-        new = new.replace(
-            generation=state.generation + 1,
-            best_genome=best_genome,
-            best_fitness=best_fitness,
-        )
-        metrics["best_so_far"] = best_fitness
-        return new, metrics
+        return record_best(state, new, genomes, clean, metrics)
+
+    def screen(
+        self, genomes: Population, fitness: Fitness
+    ) -> tuple[jax.Array, jax.Array, Population]:
+        """(valid, finite_genome, update_genomes) of a told population.
+
+        A genome with a NaN / inf gene is invalid whatever its fitness (real genomes);
+        the update reads its finite genes only (non-finite ones as 0).
+        """
+        valid = is_valid_fitness(fitness)
+        finite_genome = jnp.ones((genomes.shape[0],), bool)
+        update_genomes = genomes
+        if self.genome_kind == "real":
+            finite = jnp.isfinite(genomes)
+            finite_genome = jnp.all(finite, axis=1)
+            valid = valid & finite_genome
+            update_genomes = jnp.where(finite, genomes, 0.0)
+        return valid, finite_genome, update_genomes
 
     def check_params(self, params: Any) -> None:
         """Raise ValueError if a concrete scalar param is outside its allowed range."""
@@ -349,6 +350,22 @@ def fitness_metrics(clean: Fitness, valid: jax.Array) -> dict[str, jax.Array]:
         "std": jnp.where(any_valid, std, 0.0),
         "n_invalid": (clean.shape[0] - n_valid).astype(jnp.int32),
     }
+
+
+def record_best(state, new, genomes, clean, metrics):
+    """``new`` with the generation counted and the best-so-far genome and fitness
+    updated from this generation's ``clean`` fitness; ``metrics`` gains
+    ``best_so_far``. Returns (new state, metrics)."""
+    idx = jnp.argmax(clean)
+    improved = clean[idx] > state.best_fitness
+    best_fitness = jnp.where(improved, clean[idx], state.best_fitness)
+    new = new.replace(
+        generation=state.generation + 1,
+        best_genome=jnp.where(improved, genomes[idx], state.best_genome),
+        best_fitness=best_fitness,
+    )
+    metrics["best_so_far"] = best_fitness
+    return new, metrics
 
 
 def descending_order(clean: Fitness) -> jax.Array:

@@ -42,6 +42,7 @@ from jaxevo.strategies.base import (
     Strategy,
     StrategyState,
     fitness_metrics,
+    record_best,
 )
 from jaxevo.types import WORST_FITNESS, is_valid_fitness
 
@@ -281,33 +282,14 @@ class PerModule(Strategy):
             )
         genomes = genomes.astype(self.dtype)
         organism = fitness if fitness.ndim == 1 else jnp.mean(fitness, axis=1)
-        valid = is_valid_fitness(organism)
-        update_genomes = genomes
-        finite_genome = jnp.ones((self.pop_size,), bool)
-        if self.genome_kind == "real":
-            # As Strategy.tell: a genome with a NaN / inf gene is invalid whatever its
-            # fitness, and the update reads its finite genes only.
-            finite = jnp.isfinite(genomes)
-            finite_genome = jnp.all(finite, axis=1)
-            valid = valid & finite_genome
-            update_genomes = jnp.where(finite, genomes, 0.0)
+        valid, finite_genome, update_genomes = self.screen(genomes, organism)
         clean = jnp.where(valid, organism, WORST_FITNESS)
         metrics = fitness_metrics(clean, valid)
-        idx = jnp.argmax(clean)
-        improved = clean[idx] > state.best_fitness
-        best_fitness = jnp.where(improved, clean[idx], state.best_fitness)
-        best_genome = jnp.where(improved, genomes[idx], state.best_genome)
         per_module = jnp.where(is_valid_fitness(fitness), fitness, WORST_FITNESS)
         ok = finite_genome if per_module.ndim == 1 else finite_genome[:, None]
         per_module = jnp.where(ok, per_module, WORST_FITNESS)
         new = self._tell(state, update_genomes, per_module, valid)
-        new = new.replace(
-            generation=state.generation + 1,
-            best_genome=best_genome,
-            best_fitness=best_fitness,
-        )
-        metrics["best_so_far"] = best_fitness
-        return new, metrics
+        return record_best(state, new, genomes, clean, metrics)
 
 
 def _register() -> None:
