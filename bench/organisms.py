@@ -156,7 +156,7 @@ def evolution_overhead(report: Report, quick: bool, chunk: int, mode: str) -> No
     import dataclasses
 
     from jaxevo import tasks
-    from tasks.organism import _batched
+    from jaxevo_tasks.organism import _batched
 
     pop, steps = QUICK_EVO if quick else FULL_EVO
     task = dataclasses.replace(tasks.get("organism-snake"), steps=steps)
@@ -205,7 +205,7 @@ def snake_40(report: Report, quick: bool, mode: str) -> None:
     import dataclasses
 
     from jaxevo import tasks
-    from tasks.organism import _batched, _online
+    from jaxevo_tasks.organism import _batched, _online
 
     task = tasks.get("organism-snake")
     replications, generations = (4, 2) if quick else (40, task.generations)

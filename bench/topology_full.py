@@ -40,7 +40,7 @@ def _first_reaching(curve: np.ndarray, level: float) -> int | None:
 
 
 def sine_rows(report: Report, quick: bool, img: str | None) -> None:
-    from tasks.snn_sine import SNN_SINE, SNN_VARIABLE_SINE
+    from jaxevo_tasks.snn_sine import SNN_SINE, SNN_VARIABLE_SINE
 
     gens, reps = (100, 8) if quick else (200, 40)
     label = " (CPU-reduced)" if quick else ""
@@ -120,7 +120,7 @@ def _pyplot():
 
 
 def ens3_rows(report: Report, quick: bool, img: str | None) -> None:
-    from tasks.ens3 import ENS3_OBSTACLE_AVOIDANCE
+    from jaxevo_tasks.ens3 import ENS3_OBSTACLE_AVOIDANCE
 
     if quick:
         task = dataclasses.replace(ENS3_OBSTACLE_AVOIDANCE, n_steps=200, n_trials=1)

@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_list(args) -> int:
-    import tasks as builtin_tasks
+    import jaxevo_tasks as builtin_tasks
     from jaxevo.tasks import tasks
 
     entries = tasks()

@@ -17,6 +17,6 @@ for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         importlib.import_module(f"{__name__}.{_info.name}")
     except ModuleNotFoundError as _err:
         _missing = (_err.name or "").split(".")[0]
-        if _missing in ("jaxevo", "tasks", ""):
+        if _missing in ("jaxevo", "jaxevo_tasks", ""):
             raise
         SKIPPED[_info.name] = f"needs the {_missing!r} package"

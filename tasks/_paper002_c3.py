@@ -17,7 +17,7 @@ of each replication (the paper takes the best of the last generation).
 
 Command line::
 
-    python -m tasks._paper002_c3 RUN_DIR [RUN_DIR ...] [--trials 10] [--out c3.png]
+    python -m jaxevo_tasks._paper002_c3 RUN_DIR [RUN_DIR ...] [--trials 10] [--out c3.png]
 
 prints the table and writes the bar plot (default ``<first RUN_DIR>/plots/c3.png``).
 """
@@ -89,7 +89,7 @@ def evaluate_run(
     sweep_point: int = 0,
 ) -> C3Result:
     """Test the best genome of every replication of one light-switch run directory."""
-    from tasks.paper002 import LightSwitchTask
+    from jaxevo_tasks.paper002 import LightSwitchTask
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be an int >= 1, got {trials!r}")
@@ -215,7 +215,7 @@ def c3_tests(
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: print the C3 table and write the bar plot; 2 on bad input."""
     parser = argparse.ArgumentParser(
-        prog="python -m tasks._paper002_c3", description=__doc__.split("\n")[0]
+        prog="python -m jaxevo_tasks._paper002_c3", description=__doc__.split("\n")[0]
     )
     parser.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     parser.add_argument("--trials", type=int, default=10, help="tests per replication")

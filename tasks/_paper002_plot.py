@@ -1,6 +1,6 @@
 """Replay drawings of the paper-002 tasks (Blynel & Floreano 2002, figures 7 and 13).
 
-``render(task, rollout, path, params)`` draws a rollout of ``tasks.paper002``:
+``render(task, rollout, path, params)`` draws a rollout of ``jaxevo_tasks.paper002``:
 
 - RL task (figure 7): the arena with the robot's line, and the robot's x position
   against time over the epoch's trials, each trial shaded on the side of its reward
@@ -190,11 +190,11 @@ def plot_curves(run_dir: str | Path, path: str | Path, note: str = "") -> dict:
 
 
 def main(argv=None) -> int:
-    """``python -m tasks._paper002_plot RUN_DIR OUT.png``: draw a run's curves."""
+    """``python -m jaxevo_tasks._paper002_plot RUN_DIR OUT.png``: draw a run's curves."""
     import argparse
     import sys
 
-    parser = argparse.ArgumentParser(prog="python -m tasks._paper002_plot")
+    parser = argparse.ArgumentParser(prog="python -m jaxevo_tasks._paper002_plot")
     parser.add_argument("run_dir")
     parser.add_argument("out", help="the .png to write")
     parser.add_argument("--note", default="", help="second title line")

@@ -37,7 +37,7 @@ a self-exciting loop (the simulator's sensors are noisy too; the paper gives no 
 
 Pointing at an A1 result: the registered tasks use the built-in seeds; for an evolved
 one write a task file ``a2.py`` with
-``from tasks.ens3 import Ens3Phototaxis; TASK = Ens3Phototaxis(seed_from="runs/a1")``
+``from jaxevo_tasks.ens3 import Ens3Phototaxis; TASK = Ens3Phototaxis(seed_from="runs/a1")``
 and run ``jaxevo run a2.py`` (the CLI's ``--set`` takes numbers only).
 """
 

@@ -50,7 +50,7 @@ The per-generation test (``generation_test``) runs the best individual and
 classifies the best one's behaviour (``jaxevo.analysis.behaviour``); the runner only
 keeps the final best genome, so it runs as a host callback (``GenerationTest``, with
 ``chunk=1``) that reads the GA state after every generation: the generation's elite
-(its best individual) and random members of the population. ``python -m tasks.foraging``
+(its best individual) and random members of the population. ``python -m jaxevo_tasks.foraging``
 runs both tasks with replications and prints the paper's tables 1-2 per generation
 (see docs/REPRODUCTION.md, "Paper 001").
 """
@@ -95,7 +95,7 @@ from jaxevo.tasks import (
     check_int_fields,
     register,
 )
-from tasks.obstacle import NOISE_KINDS, GenomeMap, Policy, draw_replay
+from jaxevo_tasks.obstacle import NOISE_KINDS, GenomeMap, Policy, draw_replay
 
 SQRT_TERMS = ("abs_diff", "paper")
 N_IR, N_LIGHT, N_GROUND, N_HIDDEN, N_MOTORS = 8, 4, 2, 4, 2
@@ -605,7 +605,9 @@ class GenerationTest:
 
 FORAGING_FEEDFORWARD = ForagingFeedforward()
 FORAGING_RECURRENT = ForagingRecurrent()
-if __name__ != "__main__":  # ``python -m tasks.foraging`` registers the package's copy
+if (
+    __name__ != "__main__"
+):  # ``python -m jaxevo_tasks.foraging`` registers the package's copy
     register(FORAGING_FEEDFORWARD)
     register(FORAGING_RECURRENT)
 
@@ -691,7 +693,7 @@ def plot_reproduction(runs: Mapping[str, Any], path: str | Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m tasks.foraging [--quick] [--seeds R]``: the paper-001 reproduction."""
+    """``python -m jaxevo_tasks.foraging [--quick] [--seeds R]``: the paper-001 reproduction."""
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--quick", action="store_true")
@@ -728,6 +730,6 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    import tasks.foraging
+    import jaxevo_tasks.foraging
 
-    tasks.foraging.main()
+    jaxevo_tasks.foraging.main()

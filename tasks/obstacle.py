@@ -47,7 +47,7 @@ Setup here (choices the paper leaves open or lost to the damaged scan, all setta
 
 ``network_size`` counts the evolvable connections with ``|w| > active_threshold``.
 The shared pieces (``Policy``, ``GenomeMap``, net builders, the replay drawing) are
-reused by the foraging tasks (``tasks.foraging``).
+reused by the foraging tasks (``jaxevo_tasks.foraging``).
 """
 
 from __future__ import annotations

@@ -71,8 +71,8 @@ task field or an ``env`` param, so ``--set`` / ``dataclasses.replace`` change th
 1 epoch of 6 trials x 100 steps; light switch pop 32, 20 generations, 2 seeds.
 
 Post-evolution tests (section 4.2, figures 14-15): ``c3_tests(run_dirs)`` or
-``python -m tasks._paper002_c3 RUN_DIR [RUN_DIR ...]``; fitness curves of a run:
-``python -m tasks._paper002_plot RUN_DIR OUT.png``.
+``python -m jaxevo_tasks._paper002_c3 RUN_DIR [RUN_DIR ...]``; fitness curves of a run:
+``python -m jaxevo_tasks._paper002_plot RUN_DIR OUT.png``.
 """
 
 from __future__ import annotations
@@ -396,7 +396,7 @@ class Paper002Task(Task):
         )
 
     def render_replay(self, rollout: Mapping[str, Any], path, params) -> None:
-        from tasks import _paper002_plot
+        from jaxevo_tasks import _paper002_plot
 
         _paper002_plot.render(self, rollout, Path(path), params)
 
@@ -841,7 +841,7 @@ class LightSwitchTask(Paper002Task):
 
 def c3_tests(run_dirs, **kwargs):
     """Paper 002's post-evolution tests on light-switch runs (see ``_paper002_c3``)."""
-    from tasks._paper002_c3 import c3_tests as run_tests
+    from jaxevo_tasks._paper002_c3 import c3_tests as run_tests
 
     return run_tests(run_dirs, **kwargs)
 

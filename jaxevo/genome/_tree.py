@@ -39,7 +39,7 @@ def broadcast_like(tree: PyTree, template: PyTree, what: str) -> PyTree:
             f"expected {jax.tree_util.tree_structure(template)}"
         )
     # NumPy, not jnp: built once per encoding outside any trace, and eager jnp ops
-    # would each compile a small program (a second of `import tasks`).
+    # would each compile a small program (a second of `import jaxevo_tasks`).
     return jax.tree.map(
         lambda x, t: np.broadcast_to(np.asarray(x), np.shape(t)), tree, template
     )

@@ -37,13 +37,13 @@ def _discover() -> None:
     global _DISCOVERED
     if not _DISCOVERED:
         _DISCOVERED = True
-        package = importlib.import_module("tasks")
+        package = importlib.import_module("jaxevo_tasks")
         if getattr(package, "__file__", None) is None:
             # An editable install made before tasks/__init__.py existed maps ``tasks``
             # to a namespace package, whose __init__ never runs: import its modules.
             for info in pkgutil.iter_modules(package.__path__):
                 if not info.name.startswith("_"):
-                    importlib.import_module(f"tasks.{info.name}")
+                    importlib.import_module(f"jaxevo_tasks.{info.name}")
 
 
 def names() -> list[str]:

@@ -11,7 +11,7 @@ import pytest
 
 import jaxevo.tasks as T
 from jaxevo.envs.organism import FITNESS, locomotion_fitness
-from tasks.organism import plot_run, run_online
+from jaxevo_tasks.organism import plot_run, run_online
 
 GENERATIONS, POP, STEPS = 2, 2, 20
 

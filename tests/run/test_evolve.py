@@ -307,7 +307,7 @@ def test_toy_task_learns_beyond_any_random_genome():
     """Threshold -0.35 on the mean fitness over 64 random starts: none of 256 genomes
     drawn uniformly in the task's bounds reaches it (their best is about -0.48); the
     best evolved genome of two replications (SNES, pop 8, 40 generations) must."""
-    from tasks.toy import TOY_REACH as task
+    from jaxevo_tasks.toy import TOY_REACH as task
 
     params = task.default_params()
     keys = jax.random.split(jax.random.key(99), 64)

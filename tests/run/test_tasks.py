@@ -10,7 +10,7 @@ import pytest
 
 from jaxevo import tasks
 from jaxevo.tasks import EvalResult, Task
-from tasks.toy import TOY_BITS, TOY_REACH
+from jaxevo_tasks.toy import TOY_BITS, TOY_REACH
 
 
 def test_builtin_toy_tasks_are_registered():

@@ -8,7 +8,7 @@ import numpy as np
 
 from jaxevo.genome import link_mask, vector_to_graph
 from jaxevo.runner import evolve
-from tasks.ens3 import (
+from jaxevo_tasks.ens3 import (
     ENS3_FUSION,
     ENS3_OBSTACLE_AVOIDANCE,
     ENS3_PHOTOTAXIS,

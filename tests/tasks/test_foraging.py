@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import tasks.foraging as fo
+import jaxevo_tasks.foraging as fo
 from jaxevo import tasks as registry
 from jaxevo.analysis import MOVEMENTS
 from jaxevo.envs.world2d import Obs

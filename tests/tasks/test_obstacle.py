@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import tasks.obstacle as ob
+import jaxevo_tasks.obstacle as ob
 from jaxevo import tasks as registry
 from jaxevo.runner import evolve, resume
 from jaxevo.runner.inspect import replay

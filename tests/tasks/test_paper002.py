@@ -26,8 +26,8 @@ from flax import struct
 from jaxevo import tasks as registry
 from jaxevo.runner import evolve
 from jaxevo.runner.params import apply
-from tasks import paper002 as P
-from tasks._paper002_c3 import CONDITIONS, c3_tests, table
+from jaxevo_tasks import paper002 as P
+from jaxevo_tasks._paper002_c3 import CONDITIONS, c3_tests, table
 
 STEP = 0.08 * 0.1  # Khepera: 8 cm/s for 100 ms at full command
 RADIUS = 0.0275
@@ -470,7 +470,7 @@ def test_lightswitch_ctrnn_runs_learns_and_passes_the_c3_tests(tmp_path):
 
 
 def test_c3_command_line_reports_bad_input_in_one_line(tmp_path, capsys):
-    from tasks._paper002_c3 import main
+    from jaxevo_tasks._paper002_c3 import main
 
     assert main([str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err

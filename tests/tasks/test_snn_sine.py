@@ -11,7 +11,12 @@ import pytest
 from jaxevo import nets
 from jaxevo.genome import output_indices, to_izhikevich, vector_to_graph
 from jaxevo.runner import evolve
-from tasks.snn_sine import SNN_SINE, SNN_VARIABLE_SINE, sine_schedule, table_bound
+from jaxevo_tasks.snn_sine import (
+    SNN_SINE,
+    SNN_VARIABLE_SINE,
+    sine_schedule,
+    table_bound,
+)
 
 SIG = (0.0, -1.0, 1.0, 0.0)
 VAL = (0.7, 1.0)
