@@ -115,9 +115,16 @@ def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys
 
     def evaluate(key, genome, params):
         result = task.evaluate(key, genome, params)
-        if strategy.accepts_module_fitness:
-            return result
-        return result._replace(module_fitness=None)  # nothing reads it: not gathered
+        unread = {  # what no strategy reads is not gathered
+            name: None
+            for name, read in (
+                ("module_fitness", strategy.accepts_module_fitness),
+                ("descriptor", strategy.accepts_descriptors),
+                ("objectives", strategy.accepts_objectives),
+            )
+            if not read
+        }
+        return result._replace(**unread)
 
     results = jax.vmap(
         jax.vmap(jax.vmap(evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)

@@ -102,6 +102,12 @@ class Strategy:
     #: whether ``tell`` also takes fitness (pop_size, n_modules), one value per module
     #: (``per-module``); the runner then passes a task's ``module_fitness``.
     accepts_module_fitness: ClassVar[bool] = False
+    #: whether ``tell`` also takes ``descriptors`` (pop_size, n_descriptors), the
+    #: behaviour descriptors of a task's ``EvalResult.descriptor`` (quality-diversity).
+    accepts_descriptors: ClassVar[bool] = False
+    #: whether ``tell`` also takes ``objectives`` (pop_size, n_objectives), a task's
+    #: ``EvalResult.objectives`` (multi-objective strategies).
+    accepts_objectives: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         for name in ("pop_size", "genome_size"):

@@ -57,12 +57,21 @@ class EvalResult(NamedTuple):
             with one population per module (``per-module``): an organism that has
             undocked credits each module its own part's fitness. Other strategies use
             ``fitness`` only.
+        descriptor: optional (n_descriptors,) behaviour descriptor (final position,
+            time in zones, mean sensor / motor values, ...), read by quality-diversity
+            strategies (MAP-Elites, novelty search); a non-finite entry makes the
+            individual invalid for them.
+        objectives: optional (n_objectives,) separate objectives, each maximised, read
+            by multi-objective strategies (NSGA-II); ``fitness`` stays the scalar
+            logged as ``best`` / ``mean``.
     """
 
     fitness: jax.Array
     terms: Mapping[str, jax.Array]
     network_size: jax.Array
     module_fitness: jax.Array | None = None
+    descriptor: jax.Array | None = None
+    objectives: jax.Array | None = None
 
 
 class Task:
