@@ -1,0 +1,150 @@
+"""Learning-test margins: each learning test's statistic over many more seeds than it runs.
+
+A learning test asserts that evolution reaches a threshold on a few seeds. On another CPU
+(another vector ISA: AVX-512, AVX2, SSE4.2) XLA emits other code for the same program, the
+last bits of the floats change and the evolutionary trajectory with them: the seeds a test
+runs become, in effect, fresh seeds. Each learning threshold is therefore set from this
+script: the test's per-seed statistic over seeds the test does not run (20 by default), and
+an assertion that every one of them passes with a margin, or a success rate over the test's
+seeds that the measured per-seed rate makes near-certain.
+
+Each probe is a function of a test module, ``fn(seeds) -> per-seed values``, that the test
+itself calls with its own seeds, so the measured and the asserted statistic are one code.
+
+    python bench/learning_margins.py [--seeds 20] [--first 1000] [--only NAME ...]
+                                     [--json out.json]
+
+prints one row per probe: the statistic's min / median / max over the seeds, how many seeds
+pass the test's per-seed criterion, and that criterion. Run it once more under
+``XLA_FLAGS=--xla_cpu_max_isa=SSE4_2`` to see the same statistic on other last bits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+@dataclasses.dataclass(frozen=True)
+class Probe:
+    """One learning test's statistic.
+
+    Attributes:
+        module: the test module holding ``function`` (e.g. ``tests.strategies.test_ga``).
+        function: ``fn(seeds: list[int]) -> array`` of one value per seed (a test
+            that checks two statistics has two probes).
+        criterion: the per-seed pass test, in words (shown in the table).
+        passes: the per-seed pass test applied to the values.
+    """
+
+    module: str
+    function: str
+    criterion: str
+    passes: Callable[[np.ndarray], np.ndarray]
+
+    def measure(self, seeds: list[int]) -> np.ndarray:
+        fn = getattr(importlib.import_module(self.module), self.function)
+        return np.asarray(fn(seeds), dtype=np.float64).reshape(len(seeds))
+
+
+PROBES: dict[str, Probe] = {}
+
+
+def probe(name: str, module: str, function: str, criterion: str, passes) -> None:
+    """Register a probe under ``name`` (names are unique)."""
+    if name in PROBES:
+        raise ValueError(f"probe {name!r} is registered twice")
+    PROBES[name] = Probe(module, function, criterion, passes)
+
+
+# ----------------------------------------------------------------- strategies
+probe(
+    "ga-onemax",
+    "tests.strategies.test_ga",
+    "onemax_final_best",
+    "best == 100 after 200 generations",
+    lambda v: v == 100,
+)
+probe(
+    "ga-trap",
+    "tests.strategies.test_ga",
+    "trap_final_best",
+    "best >= 36 of 40 after 100 generations",
+    lambda v: v >= 36,
+)
+probe(
+    "openes-sphere",
+    "tests.strategies.test_es",
+    "openes_sphere_final",
+    "f(mean) and best f < 1e-3",
+    lambda v: v < 1e-3,
+)
+probe(
+    "cmaes-rosenbrock",
+    "tests.strategies.test_es",
+    "cmaes_rosenbrock_final",
+    "best f < 1e-6 after 1000 generations",
+    lambda v: v < 1e-6,
+)
+probe(
+    "cmaes-rastrigin",
+    "tests.strategies.test_es",
+    "cmaes_rastrigin_final",
+    "best f < 6 after 300 generations",
+    lambda v: v < 6.0,
+)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=20, help="seeds per probe")
+    parser.add_argument(
+        "--first", type=int, default=1000, help="first seed (tests use small seeds)"
+    )
+    parser.add_argument("--only", nargs="+", help="probe names (default: all)")
+    parser.add_argument("--json", default=None, help="write every value here")
+    args = parser.parse_args(argv)
+    names = args.only or list(PROBES)
+    unknown = sorted(set(names) - set(PROBES))
+    if unknown:
+        parser.error(f"unknown probes {unknown}; valid: {', '.join(PROBES)}")
+    seeds = list(range(args.first, args.first + args.seeds))
+    isa = os.environ.get("XLA_FLAGS", "") or "default ISA"
+    print(f"# learning margins, seeds {seeds[0]}..{seeds[-1]}, XLA_FLAGS: {isa}")
+    print("| probe | min | median | max | seeds passing | criterion | s |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    out = {"seeds": seeds, "xla_flags": isa, "probes": {}}
+    for name in names:
+        p = PROBES[name]
+        t0 = time.perf_counter()
+        values = p.measure(seeds)
+        passing = np.asarray(p.passes(values), bool)
+        print(
+            f"| {name} | {np.min(values):.4g} | {np.median(values):.4g} | "
+            f"{np.max(values):.4g} | {int(passing.sum())}/{len(seeds)} | "
+            f"{p.criterion} | {time.perf_counter() - t0:.0f} |",
+            flush=True,
+        )
+        out["probes"][name] = {"values": values.tolist(), "passing": passing.tolist()}
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+# ----------------------------------------------------------------- tasks
+
+
+if __name__ == "__main__":
+    sys.exit(main())
