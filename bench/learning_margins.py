@@ -30,6 +30,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,26 +48,31 @@ class Probe:
             that checks two statistics has two probes).
         criterion: the per-seed pass test, in words (shown in the table).
         passes: the per-seed pass test applied to the values.
+        kwargs: extra keyword arguments of ``function`` (a parametrized test's case).
     """
 
     module: str
     function: str
     criterion: str
     passes: Callable[[np.ndarray], np.ndarray]
+    kwargs: tuple[tuple[str, Any], ...] = ()
 
     def measure(self, seeds: list[int]) -> np.ndarray:
         fn = getattr(importlib.import_module(self.module), self.function)
-        return np.asarray(fn(seeds), dtype=np.float64).reshape(len(seeds))
+        values = fn(seeds, **dict(self.kwargs))
+        return np.asarray(values, dtype=np.float64).reshape(len(seeds))
 
 
 PROBES: dict[str, Probe] = {}
 
 
-def probe(name: str, module: str, function: str, criterion: str, passes) -> None:
+def probe(
+    name: str, module: str, function: str, criterion: str, passes, **kwargs
+) -> None:
     """Register a probe under ``name`` (names are unique)."""
     if name in PROBES:
         raise ValueError(f"probe {name!r} is registered twice")
-    PROBES[name] = Probe(module, function, criterion, passes)
+    PROBES[name] = Probe(module, function, criterion, passes, tuple(kwargs.items()))
 
 
 # ----------------------------------------------------------------- strategies
@@ -81,15 +87,15 @@ probe(
     "ga-trap",
     "tests.strategies.test_ga",
     "trap_final_best",
-    "best >= 36 of 40 after 100 generations",
-    lambda v: v >= 36,
+    "best >= 35 of 40 after 100 generations",
+    lambda v: v >= 35,
 )
 probe(
     "openes-sphere",
     "tests.strategies.test_es",
     "openes_sphere_final",
-    "f(mean) and best f < 1e-3",
-    lambda v: v < 1e-3,
+    "f(mean) and best f < 5e-3",
+    lambda v: v < 5e-3,
 )
 probe(
     "cmaes-rosenbrock",
@@ -104,6 +110,86 @@ probe(
     "cmaes_rastrigin_final",
     "best f < 6 after 300 generations",
     lambda v: v < 6.0,
+)
+for _case, _threshold in (
+    ("snes-sphere", 1e-6),
+    ("sep-cmaes-sphere", 1e-8),
+    ("pgpe-sphere", 5e-2),
+    ("pgpe-adam-sphere", 1e-3),
+):
+    probe(
+        _case,
+        "tests.strategies.test_es",
+        "more_es_sphere_final",
+        f"f(mean) and best f < {_threshold:g}",
+        lambda v, t=_threshold: v < t,
+        case=_case,
+    )
+probe(
+    "cmaes-sphere-generations",
+    "tests.strategies.test_es",
+    "cmaes_sphere_generations",
+    "best f < 1e-8 within 300 generations",
+    lambda v: v <= 300,
+)
+for _pairing in ("index", "shuffle"):
+    probe(
+        f"modules-focused-{_pairing}",
+        "tests.strategies.test_modules",
+        "focused_module_distance",
+        "module 1 distance < 0.0125",
+        lambda v: v < 0.0125,
+        pairing=_pairing,
+    )
+    probe(
+        f"modules-unfocused-{_pairing}",
+        "tests.strategies.test_modules",
+        "unfocused_module_distance",
+        "nearer of modules 0 and 2 > 0.1 (test: mean of 6 seeds)",
+        lambda v: v > 0.1,
+        pairing=_pairing,
+    )
+probe(
+    "modules-own-credit",
+    "tests.strategies.test_modules",
+    "own_column_distance",
+    "every module's distance < 0.05",
+    lambda v: v < 0.05,
+)
+probe(
+    "runner-credited",
+    "tests.strategies.test_modules",
+    "credited_module_0_distance",
+    "module 0 distance < 0.05 (test: mean of 4 seeds)",
+    lambda v: v < 0.05,
+)
+probe(
+    "runner-uncredited",
+    "tests.strategies.test_modules",
+    "uncredited_module_0_distance",
+    "module 0 distance > 0.1 (test: mean of 4 seeds)",
+    lambda v: v > 0.1,
+)
+probe(
+    "toy-reach",
+    "tests.run.test_evolve",
+    "toy_reach_evolved",
+    "evolved mean fitness > -0.35 (test: best of 4 seeds)",
+    lambda v: v > -0.35,
+)
+probe(
+    "toy-reach-gain",
+    "tests.run.test_evolve",
+    "toy_reach_mean_gain",
+    "population mean gain > 0.5",
+    lambda v: v > 0.5,
+)
+probe(
+    "evosax-snes-sphere",
+    "tests.strategies.test_es",
+    "evosax_snes_sphere_final",
+    "f(mean) and best f < 1e-5",
+    lambda v: v < 1e-5,
 )
 
 

@@ -303,10 +303,8 @@ def test_nan_and_inf_fitness_never_spread():
             assert np.all(np.isfinite(leaf) | (np.asarray(leaf) == -np.inf))
 
 
-def test_toy_task_learns_beyond_any_random_genome():
-    """Threshold -0.35 on the mean fitness over 64 random starts: none of 256 genomes
-    drawn uniformly in the task's bounds reaches it (their best is about -0.48); the
-    best evolved genome of two replications (SNES, pop 8, 40 generations) must."""
+def _toy_reach_mean_fitness():
+    """Jitted genome batch -> mean toy-reach fitness over 64 fixed random starts."""
     from jaxevo_tasks.toy import TOY_REACH as task
 
     params = task.default_params()
@@ -316,19 +314,44 @@ def test_toy_task_learns_beyond_any_random_genome():
         evaluate = jax.vmap(task.evaluate, (0, None, None))
         return jnp.mean(evaluate(keys, genome, params).fitness)
 
-    mean_fitness = jax.jit(jax.vmap(mean_fitness))
+    return jax.jit(jax.vmap(mean_fitness))
+
+
+def toy_reach_evolved(seeds):
+    """SNES, pop 8, 40 generations on toy-reach, one replication per seed: per seed the
+    best genome's mean fitness over 64 random starts."""
+    result = evolve("toy-reach", seeds=list(seeds), **{**KW, "generations": 40})
+    return np.asarray(_toy_reach_mean_fitness()(jnp.asarray(result.best_genomes[0])))
+
+
+def toy_reach_mean_gain(seeds):
+    """Per seed: population mean fitness, last generation minus first."""
+    result = evolve("toy-reach", seeds=list(seeds), **{**KW, "generations": 40})
+    mean = np.asarray(result.metrics["mean"][:, 0])
+    return mean[-1] - mean[0]
+
+
+@pytest.mark.learning
+def test_toy_task_learns_beyond_any_random_genome():
+    """Threshold -0.35 on the mean fitness over 64 random starts: none of 256 genomes
+    drawn uniformly in the task's bounds reaches it (their best is about -0.48). SNES,
+    pop 8, 40 generations reaches it on 15 of 20 seeds (probe toy-reach, seeds
+    1000-1019: -0.93 - -0.22, median -0.27), so the best of 4 seeds must (fails with
+    probability 0.4 %); the population mean gains 0.92 - 1.91 (probe toy-reach-gain),
+    asserted > 0.5 on every seed."""
+    from jaxevo_tasks.toy import TOY_REACH as task
+
+    mean_fitness = _toy_reach_mean_fitness()
     random = jax.random.uniform(
         jax.random.key(5), (256, task.genome_size), minval=task.low, maxval=task.high
     )
     threshold = -0.35
     assert float(jnp.max(mean_fitness(random))) < threshold
-    runs = [evolve("toy-reach", seeds=[r], **{**KW, "generations": 40}) for r in (0, 1)]
-    evolved = mean_fitness(
-        jnp.concatenate([jnp.asarray(r.best_genomes[0]) for r in runs])
-    )
+    result = evolve("toy-reach", seeds=[0, 1, 2, 3], **{**KW, "generations": 40})
+    evolved = mean_fitness(jnp.asarray(result.best_genomes[0]))
     assert float(jnp.max(evolved)) > threshold, evolved
-    for run in runs:
-        assert run.metrics["mean"][-1, 0, 0] > run.metrics["mean"][0, 0, 0] + 1.0
+    mean = np.asarray(result.metrics["mean"][:, 0])
+    assert (mean[-1] > mean[0] + 0.5).all(), mean[[0, -1]]
 
 
 def _wait_for_rows(path, rows, proc, timeout=180.0):

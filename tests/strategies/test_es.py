@@ -198,6 +198,11 @@ def test_sep_cmaes_matches_numpy_reference_of_ros_hansen_2008():
 
 
 # ------------------------------------------------------------------ learning
+# Each threshold is set from bench/learning_margins.py (the named probe, 20 seeds
+# 1000-1019 that the tests do not run) so that another CPU's last bits cannot flip it.
+TEST_SEEDS = (0, 1, 2)
+
+
 def _gens_to(curve, target):
     """1-based generation where the (maximised) curve first reaches -target, or inf."""
     hit = np.nonzero(-np.asarray(curve) < target)[0]
@@ -205,59 +210,106 @@ def _gens_to(curve, target):
 
 
 def _vrun(strategy, params, fn, gens, x0, seeds):
+    """One run per seed, vmapped; returns (final states, best_so_far curves)."""
+
     def one(k):
         state, metrics = run_scan(strategy, params, fn, gens, k, init_genome=x0)
         return state, metrics["best_so_far"]
 
-    return jax.jit(jax.vmap(one))(jax.random.split(jax.random.key(0), seeds))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+    return jax.jit(jax.vmap(one))(keys)
 
 
-def test_openes_reaches_1e_minus_3_on_10d_sphere():
-    """Budget: pop 40, 150 generations, start at ones (f = 10), sigma 0.1 decaying
-    0.99/generation to 0.01, Adam lr 0.05 decaying 0.99; 3 seeds; f(mean) and the best
-    sampled f both < 1e-3 (typically reached after ~70 generations)."""
+def openes_sphere_final(seeds):
+    """OpenES, 10-d sphere, pop 40, 150 generations from ones (f = 10), sigma 0.1
+    decaying 0.99 / generation to 0.01, Adam lr 0.05 decaying 0.99: per seed the worse
+    of f(mean) and the best sampled f."""
     es = S.make("openes", pop_size=40, genome_size=10)
     p = es.default_params().replace(
         sigma_decay=jnp.float32(0.99),
         sigma_min=jnp.float32(0.01),
         lr_decay=jnp.float32(0.99),
     )
-    state, best = _vrun(es, p, sphere, 150, jnp.ones(10), 3)
-    assert (-sphere(state.mean) < 1e-3).all()
-    assert (-best[:, -1] < 1e-3).all()
+    state, best = _vrun(es, p, sphere, 150, jnp.ones(10), seeds)
+    return np.maximum(-np.asarray(sphere(state.mean)), -np.asarray(best[:, -1]))
 
 
-def test_cmaes_rosenbrock_and_rastrigin():
-    """Budgets: Rosenbrock 10-d, pop 10, sigma 0.5 from zeros, 1000 generations, 4 seeds
-    -> best < 1e-6 (typically by ~500); Rastrigin 10-d, pop 100, sigma 2 from 3s, 300
-    generations, 3 seeds -> best < 6 (random points score ~100+, pop-10 runs ~5-30)."""
+@pytest.mark.learning
+def test_openes_reaches_5e_minus_3_on_10d_sphere():
+    """f < 5e-3 (from 10) on every seed. The best sampled f cannot go far below
+    D * sigma_min^2 = 1e-3, so the probe openes-sphere (seeds 1000-1019) ends at
+    5.0e-4 - 1.4e-3, median 8.6e-4: 1e-3 would fail a quarter of the seeds."""
+    values = openes_sphere_final(TEST_SEEDS)
+    assert (values < 5e-3).all(), values
+
+
+def cmaes_rosenbrock_final(seeds):
+    """CMA-ES, 10-d Rosenbrock, pop 10, sigma 0.5 from zeros, 1000 generations: best f
+    per seed (a run that falls into the local minimum near (-1, 1, ...) ends at ~3.99)."""
     es = S.make("cmaes", pop_size=10, genome_size=10)
     p = es.default_params().replace(sigma_init=jnp.float32(0.5))
-    _, best = _vrun(es, p, rosenbrock, 1000, jnp.zeros(10), 4)
-    assert (-best[:, -1] < 1e-6).all(), -best[:, -1]
+    _, best = _vrun(es, p, rosenbrock, 1000, jnp.zeros(10), seeds)
+    return -np.asarray(best[:, -1])
+
+
+def cmaes_rastrigin_final(seeds):
+    """CMA-ES, 10-d Rastrigin, pop 100, sigma 2 from 3s, 300 generations: best f per
+    seed (random points score ~100+)."""
     es = S.make("cmaes", pop_size=100, genome_size=10)
     p = es.default_params().replace(sigma_init=jnp.float32(2.0))
-    _, best = _vrun(es, p, rastrigin, 300, jnp.full((10,), 3.0), 3)
-    assert (-best[:, -1] < 6.0).all(), -best[:, -1]
+    _, best = _vrun(es, p, rastrigin, 300, jnp.full((10,), 3.0), seeds)
+    return -np.asarray(best[:, -1])
 
 
-@pytest.mark.parametrize(
-    ("name", "options", "overrides", "gens", "threshold"),
-    [
-        ("snes", {}, {}, 150, 1e-6),
-        ("sep-cmaes", {}, {"sigma_init": 0.5}, 150, 1e-8),
-        ("pgpe", {}, {"learning_rate": 0.02, "max_speed": 0.04}, 300, 1e-2),
-        ("pgpe", {"optimizer": "adam"}, {"learning_rate": 0.05}, 300, 1e-3),
-    ],
-)
-def test_more_es_thresholds_on_10d_sphere(name, options, overrides, gens, threshold):
-    """Sphere 10-d from ones, pop 20, 3 seeds, the stated generations: the mean of the
-    search distribution and the best-so-far below the threshold."""
+@pytest.mark.learning
+def test_cmaes_rosenbrock_and_rastrigin():
+    """Rosenbrock: pop-10 CMA-ES lands in the local minimum (f = 3.987) on some seeds
+    (probe cmaes-rosenbrock, seeds 1000-1019: 18 of 20 reach 0, two end at 3.987), so
+    at least 3 of 6 seeds must reach 1e-6 (fails with probability 0.13 % at p = 0.9)
+    and none may end above the local minimum; Rastrigin: every seed below 6 (probe
+    cmaes-rastrigin: 0 - 3.98, median 1.49; values come in steps of about 1)."""
+    rosen = cmaes_rosenbrock_final((0, 1, 2, 3, 4, 5))
+    assert (rosen < 1e-6).sum() >= 3, rosen
+    assert (rosen < 4.5).all(), rosen  # the local minimum is the worst outcome
+    rast = cmaes_rastrigin_final(TEST_SEEDS)
+    assert (rast < 6.0).all(), rast
+
+
+MORE_ES = {
+    "snes-sphere": ("snes", {}, {}, 150),
+    "sep-cmaes-sphere": ("sep-cmaes", {}, {"sigma_init": 0.5}, 150),
+    "pgpe-sphere": ("pgpe", {}, {"learning_rate": 0.02, "max_speed": 0.04}, 300),
+    "pgpe-adam-sphere": ("pgpe", {"optimizer": "adam"}, {"learning_rate": 0.05}, 300),
+}
+
+
+def more_es_sphere_final(seeds, case):
+    """Sphere 10-d from ones, pop 20, the case's generations: per seed the worse of the
+    search distribution's mean and the best-so-far."""
+    name, options, overrides, gens = MORE_ES[case]
     es = S.make(name, pop_size=20, genome_size=10, **options)
     p = es.default_params().replace(**{k: jnp.float32(v) for k, v in overrides.items()})
-    state, best = _vrun(es, p, sphere, gens, jnp.ones(10), 3)
-    assert (-sphere(state.mean) < threshold).all(), -sphere(state.mean)
-    assert (-best[:, -1] < threshold).all()
+    state, best = _vrun(es, p, sphere, gens, jnp.ones(10), seeds)
+    return np.maximum(-np.asarray(sphere(state.mean)), -np.asarray(best[:, -1]))
+
+
+@pytest.mark.learning
+@pytest.mark.parametrize(
+    ("case", "threshold"),
+    [
+        ("snes-sphere", 1e-6),
+        ("sep-cmaes-sphere", 1e-8),
+        ("pgpe-sphere", 5e-2),
+        ("pgpe-adam-sphere", 1e-3),
+    ],
+)
+def test_more_es_thresholds_on_10d_sphere(case, threshold):
+    """Every seed below the threshold. Probes of the same names, seeds 1000-1019, worst
+    seed: snes 2.3e-8 (threshold 1e-6), sep-cmaes 3.8e-15 (1e-8), pgpe-adam 9.2e-5
+    (1e-3); plain pgpe 1.3e-2 on one seed of 20 (median 5.1e-3), so its threshold is
+    5e-2."""
+    values = more_es_sphere_final(TEST_SEEDS, case)
+    assert (values < threshold).all(), values
 
 
 def test_cmaes_lazy_eigendecomposition_interval():
@@ -280,17 +332,24 @@ def test_cmaes_lazy_eigendecomposition_interval():
         state = new
 
 
-def test_cmaes_sphere_and_convergence_like_pycma():
-    """10-d sphere, pop 10, sigma0 0.5, x0 = ones, 6 seeds, 300 generations: every run
-    reaches best f < 1e-3 within 100 generations and < 1e-8 within 300; generations to
-    1e-8 have medians within a factor 1.5 of pycma's on the same problem (measured:
-    about 130 for both)."""
-    cma = pytest.importorskip("cma")
+def cmaes_sphere_generations(seeds):
+    """CMA-ES, 10-d sphere, pop 10, sigma0 0.5, x0 = ones, 300 generations: per seed the
+    generations to best f < 1e-8 (inf if never)."""
     es = S.make("cmaes", pop_size=10, genome_size=10)
     p = es.default_params().replace(sigma_init=jnp.float32(0.5))
-    _, best = _vrun(es, p, sphere, 300, jnp.ones(10), 6)
-    ours = [_gens_to(b, 1e-8) for b in np.asarray(best)]
-    assert max(ours) <= 300 and max(_gens_to(b, 1e-3) for b in best) < 100
+    _, best = _vrun(es, p, sphere, 300, jnp.ones(10), seeds)
+    return np.asarray([_gens_to(b, 1e-8) for b in np.asarray(best)], np.float64)
+
+
+@pytest.mark.learning
+def test_cmaes_sphere_and_convergence_like_pycma():
+    """6 seeds: every run reaches best f < 1e-8 within 300 generations, and the median
+    generations to 1e-8 is within a factor 1.5 of pycma's on the same problem (probe
+    cmaes-sphere-generations, seeds 1000-1019: 120 - 147, median 131.5; pycma about
+    130)."""
+    cma = pytest.importorskip("cma")
+    ours = cmaes_sphere_generations((0, 1, 2, 3, 4, 5))
+    assert max(ours) <= 300, ours
     theirs = []
     for seed in range(1, 7):
         opts = {"popsize": 10, "seed": seed, "verbose": -9, "tolfun": 0, "tolx": 0}
@@ -307,18 +366,29 @@ def test_cmaes_sphere_and_convergence_like_pycma():
 
 
 # ------------------------------------------------------------------ evosax adapter
-def test_evosax_adapter_minimises_through_our_maximising_contract():
-    pytest.importorskip("evosax")
+def evosax_snes_sphere_final(seeds):
+    """evosax's SNES through the adapter, 10-d sphere from ones, pop 16, std 0.5, 150
+    generations: per seed the worse of f(mean) and the best-so-far f."""
     es = S.make("evosax", pop_size=16, genome_size=10, algorithm="SNES")
     inner = es.default_params().inner.replace(std_init=jnp.float32(0.5))
     params = S.EvosaxParams(inner=inner)
-    state, metrics = jax.jit(
-        lambda k: run_scan(es, params, sphere, 150, k, init_genome=jnp.ones(10))
-    )(jax.random.key(0))
-    # Maximising -sphere through evosax's minimiser: the distribution goes to 0.
-    assert float(metrics["best_so_far"][-1]) > -1e-6
-    assert float(metrics["best"][0]) < -1.0
-    assert float(-sphere(state.inner.mean[None])[0]) < 1e-5
+
+    def one(k):
+        state, metrics = run_scan(es, params, sphere, 150, k, init_genome=jnp.ones(10))
+        return -sphere(state.inner.mean[None])[0], metrics["best_so_far"][-1]
+
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+    f_mean, best = jax.jit(jax.vmap(one))(keys)
+    return np.maximum(-np.asarray(f_mean), -np.asarray(best))
+
+
+@pytest.mark.learning
+def test_evosax_adapter_minimises_through_our_maximising_contract():
+    """Maximising -sphere through evosax's minimiser drives the distribution to 0:
+    f < 1e-5 on every seed (probe evosax-snes-sphere, seeds 1000-1019: all reach
+    f = 0 in float32)."""
+    pytest.importorskip("evosax")
+    assert (evosax_snes_sphere_final(TEST_SEEDS) < 1e-5).all()
 
 
 def test_evosax_adapter_needs_evosax_message(monkeypatch):

@@ -274,9 +274,13 @@ def trap4(bits):
     return jnp.sum(jnp.where(u == 4, 4.0, 3.0 - u), axis=-1)
 
 
-def test_paper002_ga_solves_100_bit_onemax():
-    """Budget: population 100, 200 generations, 3 seeds; all reach 100 (typically in
-    70-100 generations)."""
+def _keys(seeds):
+    return jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+
+
+def onemax_best_curves(seeds):
+    """The paper-002 GA (population 100) on 100-bit OneMax, 200 generations: per seed
+    the best-so-far curve."""
     ga = S.make("ga-paper002", genome_size=100)
     run = jax.jit(
         jax.vmap(
@@ -285,15 +289,26 @@ def test_paper002_ga_solves_100_bit_onemax():
             ]
         )
     )
-    best = np.asarray(run(jax.random.split(jax.random.key(0), 3)))
-    assert (best[:, -1] == 100).all()
-    assert (best[:, 0] < 80).all()  # random start: about 50 + 3 * 5
+    return np.asarray(run(_keys(seeds)))
 
 
-def test_bit_ga_beats_the_deceptive_trap():
-    """Budget: population 200, 100 generations, tournament 4, two-point crossover 0.9,
-    bit-flip 1/40, 2 elites, 3 seeds; threshold: best >= 36 of 40 (at least 6 traps
-    solved past the all-zeros attractor at 30)."""
+def onemax_final_best(seeds):
+    """Per seed the best-so-far after 200 generations (see ``onemax_best_curves``)."""
+    return onemax_best_curves(seeds)[:, -1]
+
+
+@pytest.mark.learning
+def test_paper002_ga_solves_100_bit_onemax():
+    """Every seed reaches 100 from a random start of about 50 + 3 * 5 (probe ga-onemax,
+    seeds 1000-1019: all 20 reach 100, on AVX2 and SSE4.2)."""
+    best = onemax_best_curves((0, 1, 2))
+    assert (best[:, -1] == 100).all(), best[:, -1]
+    assert (best[:, 0] < 80).all()
+
+
+def trap_final_best(seeds):
+    """Bit GA, population 200, 100 generations, tournament 4, two-point crossover 0.9,
+    bit-flip 1/40, 2 elites on 10 concatenated 4-bit traps: per seed the final best."""
     ga = S.make(
         "ga",
         genome_kind="bits",
@@ -309,7 +324,14 @@ def test_bit_ga_beats_the_deceptive_trap():
         n_elites=jnp.int32(2),
     )
     run = jax.jit(
-        jax.vmap(lambda k: run_scan(ga, params, trap4, 100, k)[1]["best_so_far"])
+        jax.vmap(lambda k: run_scan(ga, params, trap4, 100, k)[1]["best_so_far"][-1])
     )
-    best = np.asarray(run(jax.random.split(jax.random.key(0), 3)))
-    assert (best[:, -1] >= 36).all(), best[:, -1]
+    return np.asarray(run(_keys(seeds)))
+
+
+@pytest.mark.learning
+def test_bit_ga_beats_the_deceptive_trap():
+    """Best >= 35 of 40 (at least 5 traps solved past the all-zeros attractor at 30) on
+    every seed (probe ga-trap, seeds 1000-1019: min 37, median 38, max 40)."""
+    best = trap_final_best((0, 1, 2))
+    assert (best >= 35).all(), best

@@ -107,8 +107,13 @@ def test_each_module_gga_sees_exactly_its_credit(shuffled):
     np.testing.assert_array_equal(told.best_genome, genomes[best])
 
 
-@pytest.mark.parametrize("pairing", ["index", "shuffle"])
-def test_only_the_module_the_fitness_looks_at_improves(pairing):
+def _keys(seeds):
+    return jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+
+
+def only_module_1_outcome(seeds, pairing):
+    """40 generations on ``only_module_1``: per seed (M + 1,) values, each module's mean
+    squared distance to TARGET at the end, then the last generation's best."""
     strategy = make(pairing)
 
     def run(key):
@@ -120,40 +125,90 @@ def test_only_the_module_the_fitness_looks_at_improves(pairing):
             state, metrics = strategy.tell(state, genomes, only_module_1(genomes))
             return state, metrics["best"]
 
-        return jax.lax.scan(body, state, jax.random.split(k_run, 40))
+        state, best = jax.lax.scan(body, state, jax.random.split(k_run, 40))
+        pops = state.modules.population  # (M, P, D)
+        distances = jnp.mean(jnp.sum((pops - TARGET) ** 2, -1), -1)
+        return jnp.concatenate([distances, best[-1:]])
 
-    start = strategy.init(jax.random.split(jax.random.key(7))[0], params_of(strategy))
-    state, best = jax.jit(run)(jax.random.key(7))
-    before, after = module_distances(strategy, start), module_distances(strategy, state)
-    # A uniform population in [-1, 1]^2 has mean squared distance ~1.17 to (0.5, 0.5).
-    assert after[1] < 0.05 < 0.3 < before[1]
-    for m in (0, 2):  # selected at random w.r.t. their own genes: no convergence
-        assert after[m] > 0.3
-    assert float(best[-1]) > -0.05
+    return np.asarray(jax.jit(jax.vmap(run))(_keys(seeds)))
 
 
-def test_per_module_fitness_credits_each_module_its_own_column():
+def focused_module_distance(seeds, pairing):
+    """Per seed: module 1's (the one the fitness looks at) distance at the end."""
+    return only_module_1_outcome(seeds, pairing)[:, 1]
+
+
+def unfocused_module_distance(seeds, pairing):
+    """Per seed: the smaller distance of modules 0 and 2 (selected at random w.r.t.
+    their own genes) at the end."""
+    return only_module_1_outcome(seeds, pairing)[:, [0, 2]].min(axis=1)
+
+
+@pytest.mark.learning
+@pytest.mark.parametrize("pairing", ["index", "shuffle"])
+def test_only_the_module_the_fitness_looks_at_improves(pairing):
+    """A uniform population in [-1, 1]^2 has mean squared distance ~1.17 to (0.5, 0.5).
+    Module 1 (the one the fitness looks at) ends below 0.0125 on each of 6 seeds (probe
+    modules-focused-*, seeds 1000-1019: 0.0017 - 0.0066); modules 0 and 2, selected at
+    random w.r.t. their own genes, drift: some seeds collapse near the target by chance
+    (probe modules-unfocused-*, the nearer of the two: 0.025 - 1.8 (index), 0.076 - 2.3
+    (shuffle), 13 of 20 above 0.3), so their mean over the 6 seeds must exceed 0.1
+    (resampling the 20 values: fails with probability < 0.2 %)."""
+    start = strategy_start_distances(pairing)
+    assert start[1] > 0.3
+    out = only_module_1_outcome((0, 1, 2, 3, 4, 5), pairing)
+    assert (out[:, 1] < 0.0125).all(), out
+    assert out[:, [0, 2]].min(axis=1).mean() > 0.1, out
+    assert (out[:, -1] > -0.05).all(), out
+
+
+def strategy_start_distances(pairing):
+    strategy = make(pairing)
+    return module_distances(
+        strategy, strategy.init(jax.random.key(0), params_of(strategy))
+    )
+
+
+def _per_module(genomes):
+    g = genomes.reshape(genomes.shape[0], N_MODULES, D)
+    return -jnp.sum((g - TARGET) ** 2, axis=-1)  # (P, M): each module its own
+
+
+def _own_column_run(key):
     strategy = make("shuffle")
+    k_init, k_run = jax.random.split(key)
+    state = strategy.init(k_init, params_of(strategy))
 
-    def per_module(genomes):
-        g = genomes.reshape(genomes.shape[0], N_MODULES, D)
-        return -jnp.sum((g - TARGET) ** 2, axis=-1)  # (P, M): each module its own
+    def body(state, k):
+        genomes, state = strategy.ask(k, state)
+        fit = _per_module(genomes)
+        state, metrics = strategy.tell(state, genomes, fit)
+        return state, (metrics["mean"], jnp.mean(jnp.mean(fit, axis=1)))
+
+    return jax.lax.scan(body, state, jax.random.split(k_run, 40))
+
+
+def own_column_distance(seeds):
+    """40 generations, each module credited its own column: per seed the largest of
+    the modules' mean squared distances to TARGET at the end."""
 
     def run(key):
-        k_init, k_run = jax.random.split(key)
-        state = strategy.init(k_init, params_of(strategy))
+        state, _ = _own_column_run(key)
+        pops = state.modules.population  # (M, P, D)
+        return jnp.max(jnp.mean(jnp.sum((pops - TARGET) ** 2, -1), -1))
 
-        def body(state, k):
-            genomes, state = strategy.ask(k, state)
-            fit = per_module(genomes)
-            state, metrics = strategy.tell(state, genomes, fit)
-            return state, (metrics["mean"], jnp.mean(jnp.mean(fit, axis=1)))
+    return np.asarray(jax.jit(jax.vmap(run))(_keys(seeds)))
 
-        return jax.lax.scan(body, state, jax.random.split(k_run, 40))
 
-    state, (mean, reference) = jax.jit(run)(jax.random.key(2))
+@pytest.mark.learning
+def test_per_module_fitness_credits_each_module_its_own_column():
+    """Every module converges on its own credit: below 0.05 on each of 3 seeds (probe
+    modules-own-credit, seeds 1000-1019: 0.002 - 0.024, median 0.0063); the organism's fitness is the module
+    mean; one NaN module makes the organism invalid."""
+    assert (own_column_distance((0, 1, 2)) < 0.05).all()
+    strategy = make("shuffle")
+    state, (mean, reference) = jax.jit(_own_column_run)(jax.random.key(2))
     np.testing.assert_allclose(mean, reference, rtol=1e-5)  # organism = module mean
-    assert (module_distances(strategy, state) < 0.05).all()
     nan = jnp.full((POP, N_MODULES), jnp.nan).at[:, 0].set(1.0)
     genomes, asked = strategy.ask(jax.random.key(0), state)
     told, metrics = strategy.tell(asked, genomes, nan)
@@ -249,16 +304,40 @@ class _TwoParts(Task):
         )
 
 
-def test_the_runner_credits_each_module_its_task_module_fitness():
+def runner_module_0_distance(seeds, with_credit):
+    """Through ``evolve`` (40 generations, pop 16, one replication per seed): per seed
+    module 0's squared distance to 0.5 in the best genome."""
     from jaxevo.runner import evolve
 
-    def module_0_distance(task):
-        result = evolve(task, generations=40, pop_size=16, seed=3)
-        best = np.asarray(result.best_genomes[0, 0])
-        return float(np.sum((best[:2] - 0.5) ** 2)), result
+    result = evolve(
+        _TwoParts(with_credit=with_credit),
+        generations=40,
+        pop_size=16,
+        seeds=list(seeds),
+    )
+    best = np.asarray(result.best_genomes[0])  # (R, 4)
+    return np.sum((best[:, :2] - 0.5) ** 2, axis=1), result
 
-    with_credit, result = module_0_distance(_TwoParts())
-    without, _ = module_0_distance(_TwoParts(with_credit=False))
-    # Module 0 converges only on its own credit; on the organism's fitness it drifts.
-    assert with_credit < 0.01 < 0.05 < without
-    assert float(result.metrics["best_so_far"][-1, 0, 0]) > -0.01
+
+def credited_module_0_distance(seeds):
+    """Per seed, with per-module credit (see ``runner_module_0_distance``)."""
+    return runner_module_0_distance(seeds, True)[0]
+
+
+def uncredited_module_0_distance(seeds):
+    """Per seed, credited with the organism's fitness only (module 1's)."""
+    return runner_module_0_distance(seeds, False)[0]
+
+
+@pytest.mark.learning
+def test_the_runner_credits_each_module_its_task_module_fitness():
+    """Module 0 converges only on its own credit; on the organism's fitness it drifts.
+    Probes runner-credited / runner-uncredited, seeds 1000-1019: with credit 4e-5 - 0.07
+    (18 of 20 below 0.01), without 0.034 - 3.1 (median 1.3). Over 4 seeds the mean
+    distance must be below 0.05 with credit and above 0.1 without (resampling the 20
+    values: each fails with probability <= 0.1 %)."""
+    seeds = (0, 1, 2, 3)
+    with_credit, result = runner_module_0_distance(seeds, True)
+    without, _ = runner_module_0_distance(seeds, False)
+    assert with_credit.mean() < 0.05 < 0.1 < without.mean(), (with_credit, without)
+    assert (result.metrics["best_so_far"][-1, 0] > -0.1).all()
