@@ -31,7 +31,8 @@ class UsageError(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
-        raise UsageError(f"{self.prog}: {message}")
+        command = self.prog.partition(" ")[2]  # "jaxevo run" -> "run"
+        raise UsageError(f"{command}: {message}" if command else message)
 
 
 def _add_run(sub) -> None:
@@ -79,9 +80,20 @@ def _add_run(sub) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``jaxevo`` command."""
-    parser = _Parser(prog="jaxevo", description=__doc__.split("\n")[0])
+    from jaxevo import __version__
+
+    parser = _Parser(prog="jaxevo", description=_description())
+    parser.add_argument("--version", action="version", version=f"jaxevo {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    p = sub.add_parser("list", help="list the tasks, one per line")
+    p = sub.add_parser(
+        "list", help="list the tasks, one per line; with TASK: its parameters"
+    )
+    p.add_argument(
+        "task",
+        nargs="?",
+        help="a task name or .py file: print its parameters (types, defaults, which "
+        "--set can change)",
+    )
     p.set_defaults(func=_cmd_list)
     _add_run(sub)
     p = sub.add_parser("replay", help="re-run and draw a run's best individual")
@@ -104,7 +116,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _description() -> str:
+    """The module docstring's first paragraph, on one line (the ``--help`` text)."""
+    return " ".join(__doc__.split("\n\n")[0].split())
+
+
 def _cmd_list(args) -> int:
+    check_backend()
+    if args.task:
+        from jaxevo.runner.inspect import task_parameters
+
+        print(task_parameters(args.task))
+        return 0
     import jaxevo_tasks as builtin_tasks
     from jaxevo.tasks import tasks
 
@@ -190,9 +213,105 @@ def _cmd_run(args) -> int:
         _close(callbacks)
 
 
+# The run directory of this command once known, for the resume hints of Ctrl-C and a
+# full disk.
+_RUN_DIR: list[Path | None] = [None]
+
+
+def _resume_hint() -> str:
+    where = _RUN_DIR[0]
+    return (
+        f"jaxevo run --resume {where}"
+        if where is not None
+        else "jaxevo run --resume DIR"
+    )
+
+
+def _connect(args) -> None:
+    """Join a multi-process run (``--coordinator``): say what it waits for, and end
+    with one line (exit code 2) when the processes do not all join in time."""
+    from jaxevo.runner import distributed
+
+    cluster = distributed.from_args(args)
+    timeout_s = distributed.timeout_from_args(args)
+    if cluster is None:
+        return
+    distributed.check_coordinator_host(cluster)
+    who = (
+        "" if cluster.process_id is None else f" (this is process {cluster.process_id})"
+    )
+    print(
+        f"jaxevo: waiting up to {timeout_s} s for {cluster.num_processes or 'all'} "
+        f"process(es) to join through {cluster.coordinator}{who}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+    def give_up(message: str) -> None:
+        print(f"jaxevo: error: {message}", file=sys.stderr, flush=True)
+        os._exit(EXIT_USAGE)
+
+    distributed.initialize(cluster, timeout_s=timeout_s, on_timeout=give_up)
+
+
+def check_backend() -> None:
+    """Start JAX's backend; UsageError (one line) naming ``JAX_PLATFORMS`` or
+    ``XLA_FLAGS`` and the fix when the user's setting cannot work here."""
+    from jaxevo.runner import sharding
+
+    if sharding.backend_started():
+        return
+    _check_xla_flags()
+    import jax
+
+    platforms = os.environ.get("JAX_PLATFORMS", "")
+    try:
+        jax.devices()
+    except (RuntimeError, AssertionError) as err:
+        reason = _one_line(err) if str(err).strip() else "no such backend here"
+        reason = reason.split(" (set JAX_PLATFORMS")[0].rstrip(".")
+        if platforms:
+            raise UsageError(
+                f"JAX_PLATFORMS={platforms} cannot start on this machine ({reason}); "
+                "unset JAX_PLATFORMS or set JAX_PLATFORMS=cpu (a GPU needs the cuda "
+                "extra: pip install -e '.[cuda]')"
+            ) from err
+        raise UsageError(
+            f"JAX could not start a backend ({reason}); set JAX_PLATFORMS=cpu"
+        ) from err
+
+
+def _check_xla_flags() -> None:
+    """XLA aborts the process (C++) on a bad ``XLA_FLAGS``: parse them in a forked
+    child first, and turn its fatal message into a UsageError."""
+    flags = os.environ.get("XLA_FLAGS", "").strip()
+    if not flags or not hasattr(os, "fork"):
+        return
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: parse the flags (a bad one aborts), nothing else
+        try:
+            os.dup2(write, 2)
+            from jax._src.lib import xla_client
+
+            xla_client.CompileOptions()
+        finally:
+            os._exit(0)
+    os.close(write)
+    with os.fdopen(read, "rb") as pipe:
+        text = pipe.read().decode(errors="replace")
+    _, status = os.waitpid(pid, 0)
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
+        return
+    lines = [line for line in text.splitlines() if "XLA_FLAGS" in line]
+    reason = lines[0].split("] ", 1)[-1] if lines else text.strip()[:200]
+    raise UsageError(
+        f"XLA_FLAGS={flags!r} is not valid ({reason}); fix the flag or unset XLA_FLAGS"
+    )
+
+
 def _run_or_resume(args, callbacks) -> int:
     from jaxevo.runner import (
-        distributed,
         inspect,
         load_config,
         make_config,
@@ -201,7 +320,13 @@ def _run_or_resume(args, callbacks) -> int:
     )
     from jaxevo.runner.params import parse_assignment, parse_sweep
 
-    distributed.initialize(distributed.from_args(args))  # before JAX starts
+    if args.out is not None and not args.out.strip():
+        raise UsageError(
+            "--out is empty; give a directory name, or leave --out out for "
+            "runs/<task>-<time>"
+        )
+    _connect(args)  # before JAX starts
+    check_backend()
     progress = not args.no_progress
     if args.resume:
         fixed = {
@@ -230,6 +355,7 @@ def _run_or_resume(args, callbacks) -> int:
             )
         if args.out and Path(args.out).resolve() != Path(args.resume).resolve():
             raise UsageError("give either --out (a new run) or --resume DIR, not both")
+        _RUN_DIR[0] = Path(args.resume)
         result = resume(
             args.resume,
             generations=args.generations,
@@ -258,18 +384,35 @@ def _run_or_resume(args, callbacks) -> int:
             devices=args.devices,
         )
         out = Path(args.out) if args.out else _default_out(config.task)
+        _RUN_DIR[0] = out
         result = run(config, out=out, progress=progress, callbacks=callbacks)
     if result.run_dir is None:  # a process other than 0 of a multi-process run
         return 0
+    _warn_if_all_invalid(result)
     print(inspect.table(result.run_dir))
     print(f"run directory: {result.run_dir}")
     return 0
+
+
+def _warn_if_all_invalid(result) -> None:
+    """One warning line when no individual of a (sweep point, replication) was ever
+    valid: its fitness was NaN / inf in every generation."""
+    import numpy as np
+
+    invalid = ~np.isfinite(np.asarray(result.best_fitness))
+    if invalid.any():
+        _warn(
+            f"every individual was invalid (non-finite fitness) in {int(invalid.sum())} "
+            f"of {invalid.size} (sweep point, replication) run(s): check the task's "
+            "evaluate for NaN / inf (a division by zero, an unstable network)"
+        )
 
 
 def _cmd_replay(args) -> int:
     from jaxevo.runner.inspect import replay
     from jaxevo.runner.params import parse_assignment
 
+    check_backend()
     replay(
         args.run_dir,
         args.out,
@@ -296,11 +439,25 @@ def _one_line(err: BaseException) -> str:
         if err.errno in _DISK_FULL:
             hint = (
                 "; free some space (the run directory keeps its last checkpoint) and "
-                "continue with `jaxevo run --resume DIR`"
+                f"continue with `{_resume_hint()}`"
             )
         return f"{err.strerror}{where}{hint}"
     text = str(err).strip() or type(err).__name__
     return text.splitlines()[0]
+
+
+def _task_file_message(err: BaseException) -> str | None:
+    """One line for an error raised by the user's task file (not a jaxevo bug)."""
+    from jaxevo.tasks.registry import user_code_frame
+
+    frame = user_code_frame(err)
+    if frame is None or isinstance(err, UsageError):
+        return None
+    raised, path, line, function = frame
+    return (
+        f"the task file raised {type(raised).__name__} in {function} ({path}:{line}): "
+        f"{_one_line(raised)}; fix the task (JAXEVO_DEBUG=1 shows the traceback)"
+    )
 
 
 def _resource_message(err: BaseException) -> str | None:
@@ -323,28 +480,29 @@ def _resource_message(err: BaseException) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``jaxevo``; returns the exit code (2 for bad input)."""
+    _RUN_DIR[0] = None
     parser = build_parser()
     debug = os.environ.get("JAXEVO_DEBUG", "") not in ("", "0")
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
-            raise UsageError("jaxevo: give a command: list, run, replay or show")
+            raise UsageError("give a command: list, run, replay or show")
         return args.func(args)
     except (UsageError, ValueError, OSError) as err:
         if debug:
             raise
-        print(f"jaxevo: error: {_one_line(err)}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
         print(
-            "jaxevo: interrupted; continue with `jaxevo run --resume DIR`",
+            f"jaxevo: error: {_task_file_message(err) or _one_line(err)}",
             file=sys.stderr,
         )
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"jaxevo: interrupted; continue with `{_resume_hint()}`", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as err:
         if debug:
             raise
-        message = _resource_message(err)
+        message = _task_file_message(err) or _resource_message(err)
         if message is not None:
             print(f"jaxevo: error: {message}", file=sys.stderr)
             return EXIT_USAGE

@@ -29,7 +29,7 @@ MAX_COUNT = 2**31 - 1  # generations, pop, seeds, chunk: int32 on the device
 # RunConfig fields that a config.json may lack (their default applies). A new field that
 # does not change results (e.g. a logger choice) belongs here, so that run directories
 # written before it existed still resume.
-OPTIONAL_FIELDS = frozenset({"devices"})
+OPTIONAL_FIELDS = frozenset({"devices", "task_file"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +48,8 @@ class RunConfig:
         chunk: generations per compiled chunk between host callbacks.
         quick: whether the task's ``quick`` overrides apply.
         devices: how many local devices shard the population (None = all).
+        task_file: for a ``.py`` task, its copy in the run directory (relative path),
+            which ``--resume`` and ``replay`` load when present.
     """
 
     task: str
@@ -61,6 +63,7 @@ class RunConfig:
     chunk: int = 10
     quick: bool = False
     devices: int | None = None
+    task_file: str | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The config as a JSON object (with format and jaxevo version)."""
@@ -126,6 +129,10 @@ _JSON_TYPES: dict[str, tuple[Any, str]] = {
     "chunk": (lambda v: _is_int(v), "an integer"),
     "quick": (lambda v: isinstance(v, bool), "true or false"),
     "devices": (lambda v: v is None or _is_int(v), "an integer or null"),
+    "task_file": (
+        lambda v: v is None or (isinstance(v, str) and bool(v) and "/" not in v),
+        "a file name in the run directory or null",
+    ),
 }
 
 
@@ -165,11 +172,11 @@ def make_config(
     generations = defaults["generations"] if generations is None else generations
     pop_size = defaults["pop_size"] if pop_size is None else pop_size
     seeds = defaults["seeds"] if seeds is None else seeds
-    _check_int("generations", generations, 1)
-    _check_int("pop", pop_size, 2)
-    _check_int("seed", seed, 0, MAX_SEED, interval=True)
+    check_int("generations", generations, 1)
+    check_int("pop", pop_size, 2)
+    check_int("seed", seed, 0, MAX_SEED, interval=True)
     if isinstance(seeds, int) and not isinstance(seeds, bool):
-        _check_int("seeds", seeds, 1)
+        check_int("seeds", seeds, 1)
         if seed + seeds - 1 > MAX_SEED:
             raise ValueError(f"seed + seeds must stay <= {MAX_SEED}")
         seed_list = tuple(range(seed, seed + seeds))
@@ -178,14 +185,14 @@ def make_config(
         if not seed_list:
             raise ValueError("seeds must name at least one seed")
         for s in seed_list:
-            _check_int("seed", s, 0, MAX_SEED, interval=True)
+            check_int("seed", s, 0, MAX_SEED, interval=True)
         if len(set(seed_list)) != len(seed_list):
             raise ValueError(f"seeds {list(seed_list)} repeat a value")
     if chunk is None:
         chunk = min(10, generations)
-    _check_int("chunk", chunk, 1)
+    check_int("chunk", chunk, 1)
     if devices is not None:
-        _check_int("devices", devices, 1)
+        check_int("devices", devices, 1)
     name = task if isinstance(task, str) else task_obj.name
     if isinstance(task, str) and _is_path(task):
         name = str(Path(task).resolve())
@@ -217,7 +224,7 @@ def _is_path(text: str) -> bool:
     return text.endswith(".py") or "/" in text
 
 
-def _check_int(
+def check_int(
     name: str, value: Any, low: int, high: int = MAX_COUNT, *, interval: bool = False
 ) -> None:
     """ValueError unless ``value`` is an int in [low, high]; the message names the
@@ -236,6 +243,17 @@ def _check_int(
 def load_task(name_or_path: str) -> Task:
     """A registered task name or a ``.py`` task file."""
     return task_registry.resolve(name_or_path)
+
+
+def load_run_task(config: RunConfig, run_dir: str | Path) -> Task:
+    """The task of a run directory: the copy of its task file when the run keeps one
+    (the original's folder stays on the import path for modules beside it), else
+    ``load_task(config.task)``."""
+    if config.task_file and (Path(run_dir) / config.task_file).is_file():
+        return task_registry.load_task_file(
+            Path(run_dir) / config.task_file, folder=Path(config.task).parent
+        )
+    return load_task(config.task)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -329,6 +347,7 @@ def params_for_point(
             task_params, strategy_params, task_defaults
         )
     for values in (config.overrides, point, extra or {}):
+        check_not_static(task, config, task_params, values)
         task_params, strategy_params = P.apply(task_params, strategy_params, values)
     task.validate_params(task_params)
     for method in ("check_params", "validate_params"):
@@ -336,6 +355,38 @@ def params_for_point(
         if callable(validate):
             validate(strategy_params)
     return task_params, strategy_params
+
+
+def check_not_static(
+    task: Task, config: RunConfig, task_params: PyTree, values: Mapping[str, Any]
+) -> None:
+    """ValueError (one line) for a ``task.<field>`` key naming a static dataclass
+    field of the task (a size, not a params leaf): it says how to change it."""
+    fields = (
+        {f.name for f in dataclasses.fields(task)}
+        if dataclasses.is_dataclass(task)
+        else set()
+    )
+    paths = P.leaf_paths(task_params)
+    for key in values:
+        base, _ = P.split_index(key)
+        scope, _, path = base.partition(".")
+        name = path.split(".")[0]
+        if scope != "task" or path in paths or name not in fields:
+            continue
+        current = getattr(task, name)
+        if _is_path(config.task):
+            how = f"change its default in {config.task}"
+        else:
+            how = (
+                "write a task file with TASK = dataclasses.replace(jaxevo.tasks.get("
+                f"{task.name!r}), {name}=...) and run `jaxevo run FILE.py` (see "
+                "docs/TASKS.md)"
+            )
+        raise ValueError(
+            f"{key!r} is a static field of task {task.name!r} (= {current!r}; it fixes "
+            f"array shapes or loop lengths), not a --set / --sweep parameter: {how}"
+        )
 
 
 def resolve(config: RunConfig, task: Task | None = None) -> Plan:

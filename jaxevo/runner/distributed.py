@@ -1,4 +1,4 @@
-"""Several processes (hosts) in one run through ``jax.distributed`` (DESIGN.md "Scale").
+"""Several processes (hosts) in one run through ``jax.distributed``.
 
 One process per host runs the same ``jaxevo run`` command; ``initialize`` connects it to
 the coordinator (process 0's ``host:port``) before JAX creates its backends, after which
@@ -11,6 +11,11 @@ Where the three numbers come from, first found wins: the command-line flags
 (``JAXEVO_COORDINATOR``, ``JAXEVO_NUM_PROCESSES``, ``JAXEVO_PROCESS_ID``), or, with the
 coordinator ``auto``, JAX's cluster detection (SLURM, Open MPI, ...). docs/DISTRIBUTED.md
 gives the launch.
+
+Joining waits at most ``--distributed-timeout`` seconds (``JAXEVO_DISTRIBUTED_TIMEOUT``,
+default 300) for every process. JAX's own timeout aborts the whole process from C++ with
+a stack trace, so ``initialize`` can run a watchdog that fires first (``on_timeout``)
+and JAX's deadline is set a little later.
 """
 
 from __future__ import annotations
@@ -18,7 +23,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-from collections.abc import Mapping
+import socket
+import threading
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import jax
@@ -28,7 +35,11 @@ from jaxevo.runner import sharding
 ENV_COORDINATOR = "JAXEVO_COORDINATOR"
 ENV_NUM_PROCESSES = "JAXEVO_NUM_PROCESSES"
 ENV_PROCESS_ID = "JAXEVO_PROCESS_ID"
+ENV_TIMEOUT = "JAXEVO_DISTRIBUTED_TIMEOUT"
 AUTO = "auto"
+DEFAULT_TIMEOUT_S = 300
+# Seconds JAX's own join deadline (a C++ abort) is set after the watchdog's.
+_JAX_GRACE_S = 30
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +138,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="I",
         help=f"this process's index 0..N-1; default ${ENV_PROCESS_ID}",
     )
+    parser.add_argument(
+        "--distributed-timeout",
+        type=int,
+        metavar="SECONDS",
+        help="seconds to wait for every process to join; default "
+        f"${ENV_TIMEOUT} or {DEFAULT_TIMEOUT_S}",
+    )
 
 
 def from_args(
@@ -146,6 +164,56 @@ def from_args(
     )
 
 
+def timeout_from_args(
+    args: argparse.Namespace, env: Mapping[str, str] | None = None
+) -> int:
+    """Seconds to wait for the processes to join: ``--distributed-timeout``, else
+    ``JAXEVO_DISTRIBUTED_TIMEOUT``, else 300; ValueError unless an int >= 1."""
+    env = os.environ if env is None else env
+    value = getattr(args, "distributed_timeout", None)
+    name = "--distributed-timeout"
+    if value is None:
+        value, name = env.get(ENV_TIMEOUT) or DEFAULT_TIMEOUT_S, ENV_TIMEOUT
+    seconds = _as_int(name, value)
+    if seconds is None or seconds < 1:
+        raise ValueError(f"{name} must be an integer >= 1 (seconds), got {value!r}")
+    return seconds
+
+
+def check_coordinator_host(cluster: Cluster) -> None:
+    """ValueError (one line) when the coordinator's host name does not resolve."""
+    if cluster.coordinator == AUTO:
+        return
+    host, _, port = cluster.coordinator.rpartition(":")
+    try:
+        socket.getaddrinfo(host.strip("[]"), int(port))
+    except (OSError, UnicodeError) as err:
+        raise ValueError(
+            f"--coordinator {cluster.coordinator}: host {host!r} does not resolve "
+            f"({err}); give process 0's address as HOST:PORT"
+        ) from None
+
+
+def timeout_message(cluster: Cluster, timeout_s: int) -> str:
+    """The one line that says the processes did not join in time, and the fix."""
+    where = (
+        "JAX's cluster detection"
+        if cluster.coordinator == AUTO
+        else f"coordinator {cluster.coordinator}"
+    )
+    who = (
+        "this process"
+        if cluster.process_id is None
+        else f"process {cluster.process_id} of {cluster.num_processes}"
+    )
+    return (
+        f"{who} found no complete run through {where} within {timeout_s} s: start "
+        "every process with the same --coordinator (process 0's HOST:PORT, reachable "
+        "from every host) and --num-processes, or wait longer with "
+        f"--distributed-timeout SECONDS / {ENV_TIMEOUT}"
+    )
+
+
 def is_initialized() -> bool:
     """True once ``jax.distributed.initialize`` has connected this process."""
     from jax._src import distributed as jax_distributed
@@ -153,7 +221,12 @@ def is_initialized() -> bool:
     return jax_distributed.global_state.client is not None
 
 
-def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
+def initialize(
+    cluster: Cluster | None,
+    *,
+    timeout_s: int = DEFAULT_TIMEOUT_S,
+    on_timeout: Callable[[str], None] | None = None,
+) -> bool:
     """Connect this process to the run's coordinator; True if it is now connected.
 
     Must run before anything creates JAX's backends (importing ``tasks``, any array
@@ -162,6 +235,10 @@ def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
     Args:
         cluster: from ``make_cluster`` / ``from_env`` / ``from_args``.
         timeout_s: seconds to wait for every process to join.
+        on_timeout: called from a watchdog thread with ``timeout_message`` once
+            ``timeout_s`` passes without every process joined; it should end the
+            process (``os._exit``), as JAX aborts it ``_JAX_GRACE_S`` later. None:
+            JAX's abort at ``timeout_s``.
     """
     if cluster is None:
         return False
@@ -174,13 +251,24 @@ def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
         )
     if getattr(jax.config, "jax_cpu_collectives_implementation", "") is None:
         jax.config.update("jax_cpu_collectives_implementation", "gloo")  # jax < 0.5
+    check_coordinator_host(cluster)
     auto = cluster.coordinator == AUTO
-    jax.distributed.initialize(
-        coordinator_address=None if auto else cluster.coordinator,
-        num_processes=cluster.num_processes,
-        process_id=cluster.process_id,
-        initialization_timeout=timeout_s,
-    )
+    watchdog = None
+    if on_timeout is not None:
+        message = timeout_message(cluster, timeout_s)
+        watchdog = threading.Timer(timeout_s, on_timeout, args=(message,))
+        watchdog.daemon = True
+        watchdog.start()
+    try:
+        jax.distributed.initialize(
+            coordinator_address=None if auto else cluster.coordinator,
+            num_processes=cluster.num_processes,
+            process_id=cluster.process_id,
+            initialization_timeout=timeout_s + (_JAX_GRACE_S if watchdog else 0),
+        )
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
     return True
 
 

@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+import shutil
 import sys
 import time
 import warnings
@@ -27,7 +28,14 @@ from jax.sharding import NamedSharding, PartitionSpec
 import jaxevo
 from jaxevo import checkpoint
 from jaxevo.runner import compiled, distributed, rundir, sharding
-from jaxevo.runner.config import Plan, RunConfig, make_config, resolve
+from jaxevo.runner.config import (
+    Plan,
+    RunConfig,
+    _is_path,
+    load_run_task,
+    make_config,
+    resolve,
+)
 from jaxevo.tasks import Task
 from jaxevo.types import PyTree
 
@@ -84,7 +92,7 @@ class RunResult:
 def fingerprint(config: RunConfig) -> str:
     """Hash of the config fields that determine results (checked on resume)."""
     data = config.to_json()
-    for name in (*RESUMABLE_FIELDS, "jaxevo_version"):
+    for name in (*RESUMABLE_FIELDS, "task_file", "jaxevo_version"):
         data.pop(name, None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -138,11 +146,30 @@ def run(
     progress = progress and primary
     if out is None or not primary:
         return _loop(plan, None, None, progress, callbacks, checkpoint_every)
+    created = not Path(out).exists()
     run_dir = rundir.prepare_new(out)
     with rundir.locked(run_dir):
         rundir.remove_leftovers(run_dir)
-        rundir.write_json(run_dir / rundir.CONFIG, config.to_json())
-        return _loop(plan, run_dir, None, progress, callbacks, checkpoint_every)
+        try:
+            config = _keep_task_file(config, run_dir)
+            plan = dataclasses.replace(plan, config=config)
+            rundir.write_json(run_dir / rundir.CONFIG, config.to_json())
+            return _loop(plan, run_dir, None, progress, callbacks, checkpoint_every)
+        except Exception:
+            # Failed before its first checkpoint (out of memory, a bad task, ...):
+            # leave nothing that blocks the same --out next time.
+            if not rundir.has_checkpoint(run_dir):
+                rundir.discard_new(run_dir, remove_folder=created)
+            raise
+
+
+def _keep_task_file(config: RunConfig, run_dir: Path) -> RunConfig:
+    """Copy a task file into the run directory and record it (``task_file``), so
+    that ``--resume`` and ``replay`` work after the original moves."""
+    if not _is_path(config.task) or not Path(config.task).is_file():
+        return config
+    shutil.copyfile(config.task, run_dir / rundir.TASK_FILE)
+    return dataclasses.replace(config, task_file=rundir.TASK_FILE)
 
 
 def load_config(run_dir: str | Path) -> RunConfig:
@@ -182,15 +209,19 @@ def resume(
     config = dataclasses.replace(
         config, **{k: v for k, v in changes.items() if v is not None}
     )
+    if task is None:
+        task = load_run_task(config, path)
     new_config = make_config(
-        task if task is not None else config.task,
+        task,
         **{
             f.name: getattr(config, f.name)
             for f in dataclasses.fields(config)
-            if f.name != "task"
+            if f.name not in ("task", "task_file")
         },
     )
-    config = dataclasses.replace(new_config, task=config.task)
+    config = dataclasses.replace(
+        new_config, task=config.task, task_file=config.task_file
+    )
     plan = resolve(config, task)
     _check_task_outputs(plan)
     primary = distributed.is_primary()  # process 0 alone locks and writes
@@ -253,6 +284,12 @@ def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]
         rundir.remove_leftovers(run_dir)
     names = [checkpoint.LATEST, checkpoint.PREVIOUS]
     if not ckpt_dir.is_dir() or not any((ckpt_dir / n).exists() for n in names):
+        if (run_dir / rundir.BEST).exists() or (run_dir / rundir.SUMMARY).exists():
+            raise ValueError(
+                f"{ckpt_dir} holds no checkpoint but the run has results: resuming "
+                "would restart it at generation 0 and overwrite metrics.csv; restore "
+                f"{ckpt_dir}, or start a new run with another --out"
+            )
         return 0, None, {}, 0.0  # killed before its first checkpoint: start again
     mesh = compiled.make_mesh(plan.n_devices)
     template = jax.eval_shape(lambda: _init_states(plan, mesh))
@@ -293,6 +330,8 @@ def _loop(
 ) -> RunResult:
     config = plan.config
     t_start = time.perf_counter()
+    if progress and (start or (0,))[0] < config.generations:
+        _progress_line("compiling the run (once; the generations follow)...")
     mesh = compiled.make_mesh(plan.n_devices)
     replicated = NamedSharding(mesh, PartitionSpec())
     task_params = jax.device_put(plan.task_params, replicated)
@@ -445,6 +484,13 @@ def _save(run_dir, plan, states, history, generation, elapsed) -> None:
         history.arrays(),
         meta,
     )
+
+
+def _progress_line(text: str) -> None:
+    """One line of the progress display (stderr, as the bar)."""
+    from tqdm.auto import tqdm
+
+    tqdm.write(f"jaxevo: {text}", file=sys.stderr)
 
 
 def _progress_bar(enabled: bool, total: int, initial: int, name: str):

@@ -6,6 +6,10 @@ best_genomes.npz, never the checkpoint).
 
 from __future__ import annotations
 
+import dataclasses
+import inspect as inspect_module
+import re
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -13,8 +17,17 @@ from typing import Any
 import jax
 import numpy as np
 
+from jaxevo.runner import params as P
 from jaxevo.runner import rundir
-from jaxevo.runner.config import load_task, make_strategy, params_for_point
+from jaxevo.runner.config import (
+    MAX_SEED,
+    check_int,
+    load_run_task,
+    load_task,
+    make_config,
+    make_strategy,
+    params_for_point,
+)
 from jaxevo.runner.evolve import load_config
 from jaxevo.runner.params import split_key, sweep_points
 from jaxevo.tasks import Task
@@ -44,6 +57,7 @@ def replay(
     Returns:
         the rollout (name -> per-step array).
     """
+    check_int("seed", seed, 0, MAX_SEED, interval=True)
     out = Path(out)
     if out.suffix.lower() not in REPLAY_SUFFIXES:
         raise ValueError(f"--out {out} must end in {' or '.join(REPLAY_SUFFIXES)}")
@@ -51,7 +65,12 @@ def replay(
         raise ValueError(f"--out {out}: directory {out.parent} does not exist")
     path = rundir.existing(run_dir)
     config = load_config(path)
-    task = task or load_task(config.task)
+    task = task or load_run_task(config, path)
+    if type(task).rollout is Task.rollout:
+        raise ValueError(
+            f"cannot replay: task {task.name!r} defines no rollout (add a rollout "
+            "method to replay it, see docs/TASKS.md)"
+        )
     if config.quick:
         task = task.quick_task()
     best = rundir.read_best(path / rundir.BEST)
@@ -117,6 +136,17 @@ def table(run_dir: str | Path) -> str:
         "net size",
     ]
     rows = []
+    with warnings.catch_warnings():  # all-NaN columns (every individual invalid)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        _rows(rows, config, points, metrics, path)
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))
+    return "\n".join(lines)
+
+
+def _rows(rows, config, points, metrics, path) -> None:
+    """Append one table row per sweep point (last generation's numbers)."""
     last = {n: metrics[n][-1] for n in metrics}
     if len(points) != last["best_so_far"].shape[0]:
         raise ValueError(
@@ -137,11 +167,120 @@ def table(run_dir: str | Path) -> str:
                 _num(last["network_size"][s, top]),
             ]
         )
-    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    for row in [header, *rows]:
-        lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))
-    return "\n".join(lines)
 
 
 def _num(x: Any) -> str:
     return f"{float(x):.5g}"
+
+
+def task_parameters(name_or_path: str) -> str:
+    """Text for ``jaxevo list TASK``: every parameter of a task with its type, default
+    and how to change it (params for ``--set`` / ``--sweep``, strategy params, static
+    fields, ``--quick`` overrides, runner defaults)."""
+    task = load_task(name_or_path)
+    config = make_config(task)
+    strategy = make_strategy(config, task)
+    task_params, strategy_params = params_for_point(task, strategy, config, {})
+    docs = {**_attribute_docs(type(task_params)), **_attribute_docs(type(task))}
+    defaults = task.runner_defaults()
+    quick = dict(task.quick)
+    runner = ", ".join(
+        f"{k} {v}" + (f" (--quick {quick[k]})" if k in quick else "")
+        for k, v in defaults.items()
+    )
+    lines = [
+        f"{task.name}: {task.description}",
+        f"genome {task.genome_kind} x {task.genome_size}, strategy {config.strategy}; "
+        f"{runner} (flags --generations, --pop, --seeds)",
+        "",
+        "params: --set KEY=VALUE or --sweep KEY=V1,V2,... (a vector: all elements, or "
+        "one with KEY[i]=VALUE)",
+    ]
+    rows = []
+    for key, leaf in zip(
+        P.valid_keys(task_params, {}), P.leaf_paths(task_params).values(), strict=True
+    ):
+        doc = docs.get(key.split(".")[1], "") if key.startswith("task.") else ""
+        rows.append((key, _type_name(leaf), _default_text(leaf), doc))
+    lines += _columns(rows)
+    lines += [
+        "",
+        f"strategy params of {config.strategy} (the task's settings applied): --set / "
+        "--sweep strategy.KEY=...",
+    ]
+    lines += _columns(
+        [
+            (f"strategy.{k}", _type_name(v), _default_text(v), "")
+            for k, v in P.leaf_paths(strategy_params).items()
+        ]
+    )
+    fields = dataclasses.fields(task) if dataclasses.is_dataclass(task) else ()
+    if fields:
+        lines += [
+            "",
+            "static fields (fix shapes or loop lengths: not --set; change them in a "
+            "task file, see docs/TASKS.md):",
+        ]
+        rows = []
+        for field in fields:
+            value = getattr(task, field.name)
+            note = f"--quick: {quick[field.name]!r}; " if field.name in quick else ""
+            rows.append(
+                (
+                    field.name,
+                    str(field.type),
+                    _short(repr(value)),
+                    note + docs.get(field.name, ""),
+                )
+            )
+        lines += _columns(rows)
+    return "\n".join(lines)
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """``name -> first line`` of the ``Attributes:`` section of a class docstring."""
+    out: dict[str, str] = {}
+    text = inspect_module.getdoc(cls) or ""
+    if "Attributes:" not in text:
+        return out
+    for line in text.split("Attributes:", 1)[1].splitlines():
+        match = re.match(r"^\s{4}([\w, ]+): (.*)$", line)
+        if match:
+            for name in match[1].split(","):
+                out.setdefault(name.strip(), match[2].strip().replace("``", ""))
+    return out
+
+
+def _type_name(leaf: Any) -> str:
+    array = np.asarray(leaf)
+    shape = "" if array.ndim == 0 else f"[{','.join(map(str, array.shape))}]"
+    return f"{P.canonical_dtype(leaf).name}{shape}"
+
+
+def _default_text(leaf: Any) -> str:
+    array = np.asarray(leaf)
+    if array.ndim == 0:
+        return f"{array.item():.6g}" if array.dtype.kind == "f" else str(array.item())
+    flat = array.reshape(-1)
+    if flat.size and np.all(flat == flat[0]):
+        first = flat[0].item()
+        first = f"{first:.6g}" if array.dtype.kind == "f" else str(first)
+        return f"{first} (all {flat.size})"
+    return _short(np.array2string(array.reshape(-1), precision=4, separator=", "))
+
+
+def _short(text: str, width: int = 40) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _columns(rows: list[tuple[str, ...]]) -> list[str]:
+    """Rows as aligned text lines, indented; the last column (a note) unpadded."""
+    if not rows:
+        return ["  (none)"]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+    lines = []
+    for row in rows:
+        cells = [c.ljust(w) for c, w in zip(row[:-1], widths, strict=True)]
+        lines.append(("  " + "  ".join([*cells, row[-1]])).rstrip())
+    return lines

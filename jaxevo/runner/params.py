@@ -4,12 +4,15 @@ Keys are ``task.<path>`` (the task's ``default_params()``), ``env.<path>`` (shor
 ``task.env.<path>`` when the task params have an ``env`` field) and ``strategy.<path>``
 (the strategy's ``default_params()``); ``<path>`` names dataclass fields, dict keys or
 sequence indices joined by dots. A value is parsed to the leaf's dtype (float32, int32
-or bool) and broadcast to its shape, so ``env.arena.wall_shade=0.1`` darkens every wall.
+or bool) and broadcast to its shape, so ``env.arena.wall_shade=0.1`` darkens every wall;
+``KEY[i]`` (``KEY[i,j]`` for a matrix) sets one element, ``env.arena.wall_shade[2]=0.1``
+the third wall only.
 """
 
 from __future__ import annotations
 
 import itertools
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -29,6 +32,7 @@ STATIC_KEYS = {
     "chunk": "--chunk",
     "strategy": "--strategy",
 }
+_INDEX = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<index>[^\[\]]*)\]$")
 _TRUE = ("true", "1", "yes", "on")
 _FALSE = ("false", "0", "no", "off")
 
@@ -65,6 +69,21 @@ def normalize(tree: PyTree) -> PyTree:
     return jax.tree_util.tree_map(
         lambda x: np.asarray(jax.device_get(x), canonical_dtype(x)), tree
     )
+
+
+def split_index(key: str) -> tuple[str, tuple[int, ...] | None]:
+    """``"env.x[2]"`` -> ``("env.x", (2,))``, ``"env.m[1,0]"`` -> ``("env.m", (1, 0))``;
+    a key without brackets -> ``(key, None)``; ValueError for a malformed index."""
+    if "[" not in key and "]" not in key:
+        return key, None
+    match = _INDEX.match(key)
+    texts = match["index"].split(",") if match else []
+    if not match or not all(t.strip().isdigit() for t in texts):
+        raise ValueError(
+            f"key {key!r}: an element index is non-negative integers in one pair of "
+            "brackets at the end, e.g. env.arena.wall_shade[2]=0.1 or task.w[1,0]=0.5"
+        )
+    return match["base"], tuple(int(t) for t in texts)
 
 
 def split_key(key: str) -> tuple[str, str]:
@@ -198,9 +217,10 @@ def apply(
 ) -> tuple[PyTree, PyTree]:
     """Return both params pytrees with ``values`` (key -> text or number) applied."""
     trees = {"task": task_params, "strategy": strategy_params}
-    paths = {scope: leaf_paths(tree) for scope, tree in trees.items()}
     for key, value in values.items():
-        scope, path = split_key(key)
+        base, index = split_index(key)
+        scope, path = split_key(base)
+        paths = {scope: leaf_paths(trees[scope])}
         if path not in paths[scope]:
             if scope == "strategy" and "." not in path:
                 raise ValueError(
@@ -212,9 +232,31 @@ def apply(
                 f"unknown key {key!r}; valid keys: "
                 + ", ".join(valid_keys(task_params, strategy_params))
             )
-        parsed = parse_value(key, value, paths[scope][path])
+        leaf = paths[scope][path]
+        if index is None:
+            parsed = parse_value(key, value, leaf)
+        else:
+            parsed = _set_element(key, value, leaf, index)
         trees[scope] = _replace_leaf(trees[scope], path, parsed)
     return trees["task"], trees["strategy"]
+
+
+def _set_element(key: str, value: Any, leaf: Any, index: tuple[int, ...]) -> np.ndarray:
+    """A copy of ``leaf`` with the element at ``index`` parsed from ``value``."""
+    array = np.array(leaf, canonical_dtype(leaf))
+    base = key.split("[")[0]
+    if array.ndim == 0:
+        raise ValueError(f"{base} is a scalar; set it without an index: {base}=VALUE")
+    if len(index) != array.ndim or any(
+        not 0 <= i < n for i, n in zip(index, array.shape, strict=False)
+    ):
+        valid = ",".join(f"0..{n - 1}" for n in array.shape)
+        raise ValueError(
+            f"{key}: index out of range; {base} has shape {array.shape} (valid: "
+            f"{base}[{valid}])"
+        )
+    array[index] = parse_value(key, value, array[index])
+    return array
 
 
 def parse_assignment(text: str) -> tuple[str, str]:

@@ -8,6 +8,7 @@ Layout::
     DIR/checkpoints/         latest.msgpack, previous.msgpack (jaxevo.checkpoint)
     DIR/plots/fitness.png    curves across replications, per sweep point
     DIR/summary.json         final numbers per sweep point
+    DIR/task.py              a copy of the task file, for a run of a ``.py`` task
 
 Every file except the appended ``metrics.csv`` is written atomically (temporary file,
 fsync, rename); ``metrics.csv`` is rewritten from the checkpoint on resume, so rows
@@ -36,6 +37,7 @@ BEST = "best_genomes.npz"
 SUMMARY = "summary.json"
 CHECKPOINTS = "checkpoints"
 PLOTS = "plots"
+TASK_FILE = "task.py"
 LOCK = ".lock"
 INDEX_COLUMNS = ("replication", "sweep_point", "generation")
 INT_COLUMNS = (*INDEX_COLUMNS, "n_invalid")
@@ -74,6 +76,32 @@ def prepare_new(out: str | Path) -> Path:
     return path
 
 
+def has_checkpoint(run_dir: Path) -> bool:
+    """True once the run directory holds a checkpoint (it can be resumed)."""
+    from jaxevo.checkpoint import LATEST, PREVIOUS
+
+    return any((run_dir / CHECKPOINTS / name).exists() for name in (LATEST, PREVIOUS))
+
+
+def discard_new(run_dir: Path, *, remove_folder: bool) -> None:
+    """Remove what a run that failed before its first checkpoint wrote (config,
+    metrics, plots, task copy, lock), and the folder itself if ``remove_folder`` and
+    it is then empty, so that the same ``--out`` can be used again."""
+    for name in (CONFIG, METRICS, BEST, SUMMARY, TASK_FILE, LOCK):
+        (run_dir / name).unlink(missing_ok=True)
+    for folder in (run_dir / PLOTS, run_dir / CHECKPOINTS):
+        if folder.is_dir():
+            remove_stale_tmp(folder)
+            for child in folder.iterdir():
+                if child.is_file():
+                    child.unlink()
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+    if remove_folder:
+        with contextlib.suppress(OSError):
+            run_dir.rmdir()
+
+
 def remove_leftovers(run_dir: Path) -> None:
     """Delete the temporary files a process killed mid-write left in a run directory."""
     for folder in (run_dir, run_dir / CHECKPOINTS, run_dir / PLOTS):
@@ -84,6 +112,11 @@ def remove_leftovers(run_dir: Path) -> None:
 def existing(run_dir: str | Path) -> Path:
     """A run directory that must exist and hold a config.json."""
     path = Path(run_dir)
+    if path.exists() and not path.is_dir():
+        raise ValueError(
+            f"{path} is a file, not a jaxevo run directory (give the folder that holds "
+            f"{CONFIG})"
+        )
     if not path.is_dir():
         raise ValueError(f"run directory {path} does not exist")
     if not (path / CONFIG).is_file():
