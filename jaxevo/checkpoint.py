@@ -12,7 +12,7 @@ here executes code: msgpack maps, raw array bytes and JSON only (no pickle).
 
 ``version`` is the file format: this jaxevo writes ``VERSION`` and reads
 ``MIN_VERSION .. VERSION``; a file of another format is refused with the jaxevo version
-that reads it. Format 1 (jaxevo 0.1.0 before issue 11) hashed the payload only; format 2
+that reads it. Format 1 (the first jaxevo 0.1.0 files) hashed the payload only; format 2
 also hashes magic, format and writer version.
 """
 

@@ -219,12 +219,11 @@ _RUN_DIR: list[Path | None] = [None]
 
 
 def _resume_hint() -> str:
+    """How to continue: ``--resume`` the run directory once it holds a run."""
     where = _RUN_DIR[0]
-    return (
-        f"jaxevo run --resume {where}"
-        if where is not None
-        else "jaxevo run --resume DIR"
-    )
+    if where is not None and (where / "config.json").is_file():
+        return f"continue with `jaxevo run --resume {where}`"
+    return "run the command again"
 
 
 def _connect(args) -> None:
@@ -439,7 +438,7 @@ def _one_line(err: BaseException) -> str:
         if err.errno in _DISK_FULL:
             hint = (
                 "; free some space (the run directory keeps its last checkpoint) and "
-                f"continue with `{_resume_hint()}`"
+                f"{_resume_hint()}"
             )
         return f"{err.strerror}{where}{hint}"
     text = str(err).strip() or type(err).__name__
@@ -497,7 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"jaxevo: interrupted; continue with `{_resume_hint()}`", file=sys.stderr)
+        print(f"jaxevo: interrupted; {_resume_hint()}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as err:
         if debug:

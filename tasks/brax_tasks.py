@@ -1,6 +1,6 @@
 """brax locomotion as jaxevo tasks: ``brax-ant`` and ``brax-halfcheetah`` (MJX backend).
 
-Issue 8, "Brax interop as a task". The environment is brax's (``brax.envs``, backend
+The environment is brax's (``brax.envs``, backend
 ``mjx``) behind ``jaxevo.envs.organism.brax_interop.BraxEnv``; the fitness is the
 episode return (sum of brax's rewards until the first ``done``,
 ``episode_return``). Any jaxevo network drives it (``net``: ``"additive"`` tanh

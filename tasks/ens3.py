@@ -1,6 +1,6 @@
 """ENS3 structure evolution on the simulated Khepera (paper 000, experiments A1-A3).
 
-Paper: papers/ens3-recurrent-khepera.txt; EXPERIMENTS.md section A. Networks are
+Paper: paper 000 (ENS3, recurrent networks for a Khepera), experiments A1-A3. Networks are
 discrete-time additive tanh nets on a padded masked graph genome (``to_additive``):
 inputs are linear buffers that receive no links, any recurrence and self-loops are
 allowed, bias terms are zero (``bias=True`` adds a bias slot, not in the paper). They

@@ -1,7 +1,7 @@
 """``foraging-feedforward`` / ``foraging-recurrent``: paper 001's e-puck foraging task.
 
-Paper 001 (papers/evorobot-foraging.txt, sections 4-5, eq. 1, fig. 1-2; EXPERIMENTS.md
-B): an e-puck in a square arena of 4 walls with 3 healthy food zones (found by the
+Paper 001 (the EvoRobot foraging paper, sections 4-5, eq. 1, fig. 1-2,
+experiment B): an e-puck in a square arena of 4 walls with 3 healthy food zones (found by the
 ground sensors) and poisonous food as 4 groups of 3 lights. Inputs: 8 IR, 4 light and 2
 ground sensors (14); 4 hidden neurons; 2 motor neurons. Controller (a) is the
 feed-forward 14-4-2 net; (b) adds recurrent connections in the hidden layer and direct

@@ -1,6 +1,6 @@
 """``obstacle-avoidance``: ENS3's Khepera obstacle-avoidance experiment (the main task).
 
-Paper 000 (papers/ens3-recurrent-khepera.txt, section 3.1; EXPERIMENTS.md A1): a
+Paper 000 (the ENS3 paper, section 3.1, experiment A1): a
 simulated Khepera reads its 6 front and 2 rear IR proximity sensors (8 linear input
 buffers) and drives its two wheels from two tanh output neurons. "For a given time T go
 straight ahead as long and as fast as possible": with ``m_i = 0 if out_i < 0 else

@@ -1,7 +1,7 @@
 """Paper 002: CTRNNs versus plastic networks on a Khepera (Blynel & Floreano 2002).
 
 "Levels of dynamics and adaptive behavior in evolutionary neural controllers",
-/work/shared/papers/ctrnn-vs-plastic.txt; EXPERIMENTS.md section C. Four tasks:
+paper 002 (experiments C1-C3). Four tasks:
 
 - ``rl-ctrnn`` / ``rl-pnn`` (section 3, the "reinforcement learning" task): the robot
   moves only back and forth along the centre line of a 0.6 m x 0.3 m white box, always

@@ -1,8 +1,7 @@
 """Spiking sine-wave generators evolved by EANT (paper 003, experiments D1 and D2).
 
-Paper: papers/snn-cpg-organisms.txt, ch. 3.1.4 (sine-wave fitness), 3.3.1 and Algorithm
-3.4 (the controller loop), 4.1-4.2 and tables 4.1-4.2 (parameters, results). See
-EXPERIMENTS.md D1-D2.
+Paper: the SNN-CPG organisms thesis, ch. 3.1.4 (sine-wave fitness), 3.3.1 and Algorithm
+3.4 (the controller loop), 4.1-4.2 and tables 4.1-4.2 (parameters, results).
 
 Network: Izhikevich (2003) neurons (``jaxevo.nets.Izhikevich``, dt = 1 ms) on a padded
 masked graph genome with 1 input ("bias" neuron) and 3 spiking outputs, evolved by the

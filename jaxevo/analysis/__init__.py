@@ -1,4 +1,4 @@
-"""Analysis of evolved controllers: behaviour, exports, activity and lesions (issue 10).
+"""Analysis of evolved controllers: behaviour, exports, activity and lesions.
 
 - ``behaviour``: per trial, the movement type and whether a robot avoids collisions,
   finds food and avoids lights; paper 001's tables 1-2 per generation.

@@ -1,7 +1,6 @@
 """Activity recording: a network's internal state at every step of a rollout.
 
-Issue 10, "activity recording (neuron states, spikes, synaptic weights over a rollout —
-PNN weights change)". Works for every dynamics of ``jaxevo.nets`` (and the graph
+Neuron states, spikes and synaptic weights over a rollout (PNN weights change). Works for every dynamics of ``jaxevo.nets`` (and the graph
 decoders' ``BiasInput`` / ``MaskedPNN`` wrappers), whose states are
 ``flax.struct.dataclass`` pytrees: CTRNN potentials ``y`` (paper 002 eq. 2), PNN
 activations ``a`` and synaptic magnitudes ``w`` that change by the Hebb rules (paper 002

@@ -1,6 +1,6 @@
 """Behaviour classification of robot trajectories, after paper 001's tables 1 and 2.
 
-Paper 001 (papers/evorobot-foraging.txt, section 5, tables 1-2) decomposes each
+Paper 001 (the EvoRobot foraging paper, section 5, tables 1-2) decomposes each
 generation's behaviour into elementary actions: the type of movement (backward,
 circular, elliptical, spiral, forward), avoiding collisions, finding food areas and
 avoiding lights (Yes / Sometimes / No). The paper judged them by eye; here they are

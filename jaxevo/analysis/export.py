@@ -1,7 +1,6 @@
 """Export evolved networks: JSON (genomes, net specs and params) and pure-NumPy code.
 
-Issue 10, "export of a genome to JSON and to a plain NumPy step function that needs no
-JAX". Covers the four dynamics of ``jaxevo.nets`` and the wrappers the graph decoders
+A genome to JSON, and to a plain NumPy step function that needs no JAX. Covers the four dynamics of ``jaxevo.nets`` and the wrappers the graph decoders
 produce (``jaxevo.genome.graph``):
 
 - ``CTRNN``: paper 002 eq. 2, forward Euler, ``"paper"`` and ``"beer"`` variants;

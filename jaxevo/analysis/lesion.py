@@ -1,7 +1,6 @@
 """Lesion analysis: remove a neuron or a link, re-evaluate, tabulate the fitness drops.
 
-Issue 10, "lesion analysis (remove a neuron or link, re-evaluate, table of fitness
-drops)". The classic probe of evolved controllers (e.g. the hidden units and loops of
+The classic probe of evolved controllers (e.g. the hidden units and loops of
 paper 000's ENS3 networks, the slow neurons of paper 002's CTRNNs): knock out one part,
 evaluate again on the same trials, see how much fitness is lost.
 

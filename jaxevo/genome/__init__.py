@@ -1,6 +1,6 @@
 """Genome encodings: real vectors with ranges, bit strings, padded masked graphs.
 
-Issue 2, "Genome encodings". A genome is what strategies evolve; decoding turns it into
+A genome is what strategies evolve; decoding turns it into
 the params of a ``jaxevo.nets`` network:
 
 - ``RealEncoding`` (real.py): any params pytree with ranges <-> one flat float32 vector.

@@ -1,8 +1,8 @@
 """Bit-string genomes: n bits per parameter, plain binary or Gray code, linear or tabled.
 
-Issue 2, "Genome encodings / Bit strings", and paper 002 (Blynel & Floreano, "Levels of
+Paper 002 (Blynel & Floreano, "Levels of
 dynamics and adaptive behavior in evolutionary neural controllers", section 3.1, figures
-3-4, /work/shared/papers/ctrnn-vs-plastic.txt).
+3-4).
 
 A bit string is a ``jnp.uint8`` array of 0/1. Each parameter of a field takes ``n_bits``
 consecutive bits, most significant bit first, read as an integer level ``k`` in

@@ -1,8 +1,8 @@
 """Padded masked graph genome: fixed ``max_nodes`` slots, node and connection masks.
 
-Issue 2, "Genome encodings / Padded masked graph", the representation on which issue 7
-evolves structure (ENS3, paper 000, papers/ens3-recurrent-khepera.txt; EANT spiking
-networks, paper 003, papers/snn-cpg-organisms.txt): every shape is static, topology
+The representation on which the structure strategies (``jaxevo.strategies.structure``)
+evolve structure (ENS3, paper 000, the ENS3 paper; EANT spiking
+networks, paper 003, the SNN-CPG organisms thesis): every shape is static, topology
 changes flip masks. A genome holds, for ``M = max_nodes`` slots,
 
 - ``node_mask (M,)`` bool, ``role (M,)`` int32 (``INPUT``, ``HIDDEN``, ``OUTPUT``,

@@ -1,9 +1,9 @@
-"""Structural and parametric mutation of padded masked graph genomes (issue 7).
+"""Structural and parametric mutation of padded masked graph genomes.
 
 Implements the variation operators of two topology-evolving algorithms on the fixed-size
 ``GraphGenome`` of ``jaxevo.genome.graph`` (every shape static: masks change, sizes never):
 
-- ENS3 (paper 000, papers/ens3-recurrent-khepera.txt, section 2): the variation operator
+- ENS3 (paper 000, the ENS3 paper, section 2): the variation operator
   V inserts and deletes neurons and connections and alters weights and biases, "its
   action determined by fixed per-neuron and per-connection probabilities"
   (``ens3_structural`` + ``parametric``): every live hidden neuron is deleted with
@@ -11,7 +11,7 @@ Implements the variation operators of two topology-evolving algorithms on the fi
   ``p_add_neuron``, every link is deleted with ``p_del_link`` and every absent allowed
   link (between live nodes, any direction, self-loops included, never into an input or
   the bias) is inserted with ``p_add_link``.
-- EANT as used by EvoRoF (paper 003, papers/snn-cpg-organisms.txt, ch. 2.2.2, 3.1 and
+- EANT as used by EvoRoF (paper 003, the SNN-CPG organisms thesis, ch. 2.2.2, 3.1 and
   tables 4.1-4.2): a structural mutation is a number of discrete events
   (``eant_structural``); each event is a deletion with ``p_delete`` (else an
   insertion) and concerns a new neuron with probability ``neuron_link_ratio`` ("0.4

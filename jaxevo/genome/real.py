@@ -1,6 +1,6 @@
 """Real-valued genome: any params pytree with a range per parameter <-> one flat vector.
 
-Issue 2, "Genome encodings / Real-valued": a network spec with a range per parameter is
+A network spec with a range per parameter is
 raveled (``jax.flatten_util.ravel_pytree``) into one float32 vector so that every vector
 strategy (GA, OpenES, SNES, CMA-ES, PGPE) works on every network. Decoding clips each gene
 to its range ``[low, high]``; integer and boolean leaves (Hebb rules, activation codes) are

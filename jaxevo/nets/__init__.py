@@ -1,4 +1,4 @@
-"""Neural dynamics of the papers as pure ``init`` / ``step`` pairs (issue 2, part 1).
+"""Neural dynamics of the papers as pure ``init`` / ``step`` pairs.
 
 - ``CTRNN``: forward-Euler continuous-time recurrent network (paper 002 eq. 2; Beer
   variant).

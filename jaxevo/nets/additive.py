@@ -1,6 +1,6 @@
 """Discrete-time additive network: ENS3 neuromodules, Elman and feed-forward nets.
 
-Paper 000 (papers/ens3-recurrent-khepera.txt, section 2): "standard additive neurons
+Paper 000 (the ENS3 paper, section 2): "standard additive neurons
 with sigmoidal transfer functions for output and internal units, and simply buffers as
 input units" (tanh, bias terms zero; any recurrence and self-connections allowed; no
 connections *into* input units). In discrete time, with ``N = n_nodes`` and nodes

@@ -5,7 +5,7 @@ A network is a frozen (hashable) dataclass spec, usable as a static jit argument
 (inputs ``(n_inputs,)``, outputs float32 ``(n_neurons,)``), ``param_ranges() ->
 (low, high)`` and ``random_params(key) -> params``. Params and states are
 ``flax.struct.dataclass`` pytrees, so every function vmaps over a population and runs
-inside ``lax.scan`` (see DESIGN.md, "Contracts"). ``param_ranges`` returns params
+inside ``lax.scan``. ``param_ranges`` returns params
 pytrees of constant NumPy arrays (integer dtype for discrete fields such as Hebb rules
 and activation codes); ``random_params`` draws all fields from one key.
 """

@@ -1,6 +1,6 @@
 """Continuous-time recurrent neural network (CTRNN), forward-Euler integrated.
 
-Paper 002 (papers/ctrnn-vs-plastic.txt, eq. 1-2, after Yamauchi & Beer 1994), variant
+Paper 002 (Blynel & Floreano 2002, eq. 1-2, after Yamauchi & Beer 1994), variant
 ``"paper"``::
 
     A_j(n)     = sigma(y_j(n) - theta_j)

@@ -4,7 +4,7 @@
 - ``binary_direction`` / ``centered_speed``: paper 002 (section 3.1): one motor neuron
   drives both wheels, "activations above 0.5 correspond to forward motion, below 0.5 to
   backward motion (the closer to 1 or 0, the faster)".
-- Spike windows: paper 003 (papers/snn-cpg-organisms.txt, "From Spike to Numeric Value"
+- Spike windows: paper 003 (the SNN-CPG organisms thesis, "From Spike to Numeric Value"
   and Algorithms 3.4 / 3.5). The spikes of n output neurons are counted over a window
   (5 steps for the sine generator, 10 ticks for the organisms); neuron k gives bit k,
   set when its count exceeds ``threshold``; the bits form the index

@@ -1,6 +1,6 @@
 """Izhikevich (2003) spiking neurons in a recurrent network.
 
-Paper 003 (papers/snn-cpg-organisms.txt, section 2.2.1) uses the model of Izhikevich,
+Paper 003 (the SNN-CPG organisms thesis, section 2.2.1) uses the model of Izhikevich,
 "Simple model of spiking neurons", IEEE Trans. Neural Networks 14(6), 2003::
 
     v' = 0.04 v^2 + 5 v + 140 - u + I,   u' = a (b v - u),

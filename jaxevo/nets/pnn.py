@@ -1,6 +1,6 @@
 """Plastic neural network (PNN) with four Hebb rules, after Floreano & Urzelai (2000).
 
-Paper 002 (papers/ctrnn-vs-plastic.txt, section 2.2, eq. 3-4 and footnote 3).
+Paper 002 (Blynel & Floreano 2002, section 2.2, eq. 3-4 and footnote 3).
 
 Neuron layout (``N = n_neurons``, ``I = n_inputs``): neurons ``0 .. I-1`` are the
 sensory neurons, neuron ``I`` is the bias neuron when ``has_bias`` (activation fixed to

@@ -1,5 +1,5 @@
 """Optional logging integrations beside the run's metrics.csv: TensorBoard and
-Weights & Biases (issue 10). Both are off by default and optional extras:
+Weights & Biases. Both are off by default and optional extras:
 
 - ``"tensorboard"``: scalars written with ``tensorboardX`` into ``<run_dir>/tensorboard``
   (``pip install jaxevo[tensorboard]``); the config is logged once as text.

@@ -1,6 +1,6 @@
 """Device meshes for the runner: the population axis over every device of every process.
 
-DESIGN.md "Scale": one ``jax.sharding.Mesh`` with axis ``"pop"`` and ``NamedSharding``
+One ``jax.sharding.Mesh`` with axis ``"pop"`` and ``NamedSharding``
 along the population. In a single process the mesh holds the first ``n`` local devices;
 after ``jax.distributed.initialize`` (``jaxevo.runner.distributed``) it holds the same
 number of devices from every process, ordered by process, so one SPMD program spans all

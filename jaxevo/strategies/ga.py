@@ -1,7 +1,7 @@
 """A composable generational GA on flat genomes (real float32 or uint8 bit strings).
 
 Order of operators per generation (Nolfi & Floreano's evorobot GA as used in paper 002,
-papers/ctrnn-vs-plastic.txt, Sect. "Evolution"): selection -> crossover -> mutation, with
+Blynel & Floreano 2002, Sect. "Evolution"): selection -> crossover -> mutation, with
 elite copies exempt. ``ask`` returns the current population (the first ``ask`` returns the
 initial one); ``tell`` selects and varies it into the next one, using the key given to
 the preceding ``ask`` (kept in ``state.rng``).

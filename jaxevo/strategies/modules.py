@@ -1,8 +1,8 @@
 """Per-module populations: distributed, on-board evolution of a modular organism.
 
-Paper 003 (papers/snn-cpg-organisms.txt, section 4.3.3: "each robot has its own
+Paper 003 (the SNN-CPG organisms thesis, section 4.3.3: "each robot has its own
 population of individuals", 10 per module, "a distributed heterogeneous approach with
-hard on-board evolution"; EXPERIMENTS.md D3). Every module keeps its own population,
+hard on-board evolution"). Every module keeps its own population,
 evolved by any registered base strategy (``base``, e.g. ``"ga"`` with ELITISM or
 ``"eant"``); the base state is ``vmap``-ed over the ``n_modules`` modules.
 

@@ -10,7 +10,7 @@ invalid, so invalid individuals rank worst):
 - tournament selection (size t, with replacement), the best of t wins;
 - fitness-proportional (roulette) selection on ``f - min(0, min_valid f)`` so negative
   fitness is shifted to zero; invalid individuals get probability 0, uniform if all zero;
-- paper 003's ELITISM (EvoRoF, Schlachter; ch. 3.1.5 of papers/snn-cpg-organisms.txt):
+- paper 003's ELITISM (EvoRoF, Schlachter; ch. 3.1.5 of the SNN-CPG organisms thesis):
   the best ``m`` are copied over the worst ``m``.
 
 Crossover (one mate per child): single-point (cut uniform in 1..D-1), two-point (two

@@ -6,7 +6,7 @@ generic: ``ask`` returns ``(pop_size, genome_size)`` float32 vectors, ``tell`` d
 them (``vector_to_graph``), selects, varies (``jaxevo.genome.mutation``) and encodes
 the next population.
 
-- ``"ens3"`` (paper 000, papers/ens3-recurrent-khepera.txt, section 2):
+- ``"ens3"`` (paper 000, the ENS3 paper, section 2):
   ``p(t+1) = S E V p(t)``. Continuous variation: every offspring goes through the
   per-neuron / per-connection structural operator and the parametric one each
   generation. Selection S is differential survival: the number of copies an individual
@@ -15,7 +15,7 @@ the next population.
   realised by stochastic universal sampling (each individual gets ``floor(c_i)`` or
   ``ceil(c_i)`` copies; the paper's variable population size, ~50 on average, becomes a
   fixed ``P``). ``n_elites`` best pass on one unvaried copy.
-- ``"eant"`` (paper 003, papers/snn-cpg-organisms.txt, ch. 2.2.2, 3.1.5, tables 4.1-4.2;
+- ``"eant"`` (paper 003, the SNN-CPG organisms thesis, ch. 2.2.2, 3.1.5, tables 4.1-4.2;
   Kassahun & Sommer 2005): exploitation / exploration schedule, ``exploitation_steps``
   (k) generations of parametric mutation, then one structural mutation of
   ``n_events`` EANT events instead (generations k, 2k, ... are structurally mutated);

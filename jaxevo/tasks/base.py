@@ -1,6 +1,6 @@
 """The task contract: one evolutionary-robotics experiment as pure functions of arrays.
 
-A task bundles what DESIGN.md calls "one definition per experiment": environment and its
+A task bundles one experiment's whole definition: environment and its
 params, network and genome encoding, the sensor / motor mapping, the named fitness terms
 and their reduction, trials and steps, and the default strategy settings. The runner
 (``jaxevo.runner``) only ever calls the methods below, vmapped over the population,

@@ -1,6 +1,6 @@
 """Organism morphologies, MJCF generation and fitness terms (no MJX compilation here).
 
-References: the paper's layouts (papers/snn-cpg-organisms.txt, tables 4.3 and 4.6,
+References: the paper's layouts (the SNN-CPG organisms thesis, tables 4.3 and 4.6,
 section 4.3.6), C MuJoCo's own forward kinematics for the hinge convention, and float64
 NumPy for STRAIGHTON / DISTANCE (Algorithms 3.2 and 3.3).
 """

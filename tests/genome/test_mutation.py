@@ -1,4 +1,4 @@
-"""Structural and parametric mutation of graph genomes (issue 7): consistency after any
+"""Structural and parametric mutation of graph genomes: consistency after any
 sequence, exact zero effect of deleted neurons, measured rates, hysteresis, jit/vmap."""
 
 import functools

@@ -1,4 +1,4 @@
-"""Execute a notebook of ``notebooks/`` in small mode with nbclient (issue 10).
+"""Execute a notebook of ``notebooks/`` in small mode with nbclient.
 
 The kernel is the running interpreter (``sys.executable -m ipykernel_launcher``, from a
 kernel spec written into the test's temporary directory, so no installed Jupyter kernel

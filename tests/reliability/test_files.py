@@ -62,7 +62,7 @@ def test_every_flipped_byte_of_a_checkpoint_is_detected_and_named(tmp_path):
 
 
 def _format1_bytes(state, meta):
-    """A checkpoint as jaxevo 0.1.0 wrote it before issue 11 (payload-only hash)."""
+    """A checkpoint as jaxevo 0.1.0 first wrote it (payload-only hash)."""
     content = {
         "leaves": {"0": np.arange(6, dtype=np.float32), "1": np.asarray(3, np.int32)},
         "arrays": {},

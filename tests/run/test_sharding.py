@@ -1,4 +1,4 @@
-"""Sharding the population over a device mesh (jaxevo.runner.sharding, issue 12).
+"""Sharding the population over a device mesh (jaxevo.runner.sharding).
 
 The device planning is a pure function, tested for every message; the mesh on the one
 real CPU device; the CPU thread-pool fix in a fresh process; and the regression that

@@ -1,4 +1,4 @@
-"""ENS3 / EANT structure strategies (issue 7): contract, schedule, selection, size
+"""ENS3 / EANT structure strategies: contract, schedule, selection, size
 costs, module expansion, jit/scan, determinism."""
 
 import jax

@@ -1,4 +1,4 @@
-"""Brax environments in the jaxevo environment contract (issue 8, "Brax interop"; stub).
+"""Brax environments in the jaxevo environment contract (a stub).
 
 ``BraxEnv`` wraps any environment of ``brax.envs`` (ant, halfcheetah, ... on the MJX
 backend, or the trivial ``fast`` one) as ``reset(key, params) -> state`` and

@@ -1,7 +1,7 @@
 """Per-module controllers of an organism: one network per module, decoded every frame.
 
-Paper: papers/snn-cpg-organisms.txt, Algorithm 3.5 (``LocomotionAgent::onTickMessage``)
-and section 4.3. EXPERIMENTS.md D3. Every module runs its own network (default: 3
+Paper: the SNN-CPG organisms thesis, Algorithm 3.5 (``LocomotionAgent::onTickMessage``)
+and section 4.3 (experiment D3). Every module runs its own network (default: 3
 Izhikevich neurons, the paper's minimal start genome) with 5 inputs
 
     inputs[0..3] = 25 * m_f + 25 for a docked neighbour at face f (front, back, left,

@@ -1,8 +1,8 @@
 """MJX organism environment: reset / step / undock of a docked modular robot.
 
-Paper: papers/snn-cpg-organisms.txt, sections 3.3.2 (Algorithm 3.5, the locomotion
+Paper: the SNN-CPG organisms thesis, sections 3.3.2 (Algorithm 3.5, the locomotion
 controller: commands decoded every 10 ticks, sent to the docked neighbours) and 4.3
-(snake, quadruped, random and disrupted organisms). EXPERIMENTS.md D3.
+(snake, quadruped, random and disrupted organisms), experiment D3.
 
 One ``step`` is one control frame: the commands (one per module, -1..1 = -90..+90
 degrees) are held for ``n_substeps`` physics steps of ``timestep`` (defaults 10 x 0.01 s:

@@ -1,8 +1,8 @@
 """Locomotion fitness terms of the organism experiments (maximised).
 
-Paper: papers/snn-cpg-organisms.txt, section 3.1.4, Algorithms 3.2 (FitnessDistance: the
+Paper: the SNN-CPG organisms thesis, section 3.1.4, Algorithms 3.2 (FitnessDistance: the
 path length of the organism's position in the plane, summed step by step) and 3.3
-(FitnessStraightOn: ``10 * (x_end - x_start)`` if positive, else 0). EXPERIMENTS.md D3.
+(FitnessStraightOn: ``10 * (x_end - x_start)`` if positive, else 0).
 
 ``locomotion_fitness`` combines them with weights (sweepable task params) and credits
 each module: the organism's fitness while docked, its part's fitness once undocked

@@ -1,7 +1,7 @@
 """MJCF generator: a ``Morphology`` and a ``BodyConfig`` -> a MuJoCo XML model string.
 
-Paper: papers/snn-cpg-organisms.txt, section 4.3 (modules of ~0.1 m with one hinge each,
-position -1..1 = -90..+90 degrees, docked rigidly into organisms). EXPERIMENTS.md D3.
+Paper: the SNN-CPG organisms thesis, section 4.3 (modules of ~0.1 m with one hinge each,
+position -1..1 = -90..+90 degrees, docked rigidly into organisms), experiment D3.
 
 Each module is two box halves (back ``a``, front ``b``) of ``module_mass / 2`` each,
 joined by the hinge ``h{i}`` through the module centre and driven by the position servo
@@ -24,8 +24,8 @@ spacing), ``condim=1``, listed as explicit contact pairs (``bumper_pairs``): eve
 of modules except rigidly docked neighbours and modules held rigid in one segment. Docked
 neighbours therefore never collide.
 
-Solver settings (a probe on this
-machine, issue 8): timestep 0.01, Newton with 4 iterations and 6 line-search iterations,
+Solver settings (a probe on the
+development machine): timestep 0.01, Newton with 4 iterations and 6 line-search iterations,
 pyramidal cones, dense Jacobian, implicitfast integrator, joint damping 0.05 and armature
 0.01. With so few iterations keep the floor friction near 1: at friction 0.3 a 1 Hz wave
 already made C MuJoCo inject energy (a module thrown 0.5 m up), at 0.05 it diverged,

@@ -1,7 +1,7 @@
 """Morphologies of modular robot organisms: a tree of docked cube modules.
 
-Paper: papers/snn-cpg-organisms.txt, section 4.3 (snake, table 4.3; quadruped, table 4.6;
-random organism; disrupted organism, section 4.3.6). EXPERIMENTS.md D3.
+Paper: the SNN-CPG organisms thesis, section 4.3 (snake, table 4.3; quadruped, table 4.6;
+random organism; disrupted organism, section 4.3.6), experiment D3.
 
 A module is a cube of edge ~0.1 m split into two halves joined by one hinge through its
 centre, like the Karlsruhe robots of the paper: the *back* half (``a``) carries the back

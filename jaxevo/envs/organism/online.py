@@ -1,7 +1,7 @@
 """Faithful online evolution of an organism: evaluations follow each other, no reset.
 
-Paper 003 (papers/snn-cpg-organisms.txt, section 4.3.3, tables 4.4-4.13; EXPERIMENTS.md
-D3): every module runs individual ``j`` of its own population for one evaluation (800
+Paper 003 (the SNN-CPG organisms thesis, section 4.3.3, tables 4.4-4.13,
+experiment D3): every module runs individual ``j`` of its own population for one evaluation (800
 ticks for the snake, 1000 for the others), then the evolutionary engine "changes the
 individual on each robot of the organism" and the next evaluation starts *where the
 organism is*, with the body's pose, velocities and neighbour messages carried over

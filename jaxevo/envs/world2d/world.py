@@ -1,6 +1,6 @@
 """The world's pure functions: ``reset``, ``observe``, ``step``, and the ``World`` wrapper.
 
-DESIGN.md's environment contract, per robot (vmap for a population):
+The environment contract, per robot (vmap for a population):
 
     state                = reset(key, params, config)
     state, obs, info     = step(key, state, wheel_command, params, config)
