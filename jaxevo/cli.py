@@ -253,14 +253,16 @@ def _connect(args) -> None:
     distributed.initialize(cluster, timeout_s=timeout_s, on_timeout=give_up)
 
 
-def check_backend() -> None:
+def check_backend(*, xla_flags: bool = True) -> None:
     """Start JAX's backend; UsageError (one line) naming ``JAX_PLATFORMS`` or
-    ``XLA_FLAGS`` and the fix when the user's setting cannot work here."""
+    ``XLA_FLAGS`` (checked first unless ``xla_flags`` is False) and the fix when the
+    user's setting cannot work here."""
     from jaxevo.runner import sharding
 
     if sharding.backend_started():
         return
-    _check_xla_flags()
+    if xla_flags:
+        _check_xla_flags()
     import jax
 
     platforms = os.environ.get("JAX_PLATFORMS", "")
@@ -283,8 +285,10 @@ def check_backend() -> None:
 def _check_xla_flags() -> None:
     """XLA aborts the process (C++) on a bad ``XLA_FLAGS``: parse them in a forked
     child first, and turn its fatal message into a UsageError."""
+    from jaxevo.runner import sharding
+
     flags = os.environ.get("XLA_FLAGS", "").strip()
-    if not flags or not hasattr(os, "fork"):
+    if not flags or not hasattr(os, "fork") or sharding.backend_started():
         return
     read, write = os.pipe()
     pid = os.fork()
@@ -324,8 +328,9 @@ def _run_or_resume(args, callbacks) -> int:
             "--out is empty; give a directory name, or leave --out out for "
             "runs/<task>-<time>"
         )
+    _check_xla_flags()  # before the coordination service starts threads
     _connect(args)  # before JAX starts
-    check_backend()
+    check_backend(xla_flags=False)
     progress = not args.no_progress
     if args.resume:
         fixed = {

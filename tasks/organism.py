@@ -1,6 +1,6 @@
 """Locomotion of MJX robot organisms with per-module populations (paper 003, D3).
 
-Paper: papers/snn-cpg-organisms.txt, section 4.3 (tables 4.3-4.13) and EXPERIMENTS.md
+Paper: the SNN-CPG organisms thesis, section 4.3 (tables 4.3-4.13), experiment
 D3. Tasks ``organism-snake`` (5 modules, 800 ticks per evaluation), ``organism-
 quadruped`` (7, 1000), ``organism-random`` (7-module random tree, 1000) and
 ``organism-disrupted`` (5 modules, 1000 ticks; undocks into parts of 3 and 2 at
@@ -373,7 +373,9 @@ class OrganismTask(Task):
         return traj
 
     def render_replay(self, rollout, path, params) -> None:
-        """PNG: tracking (+ ``<stem>_joints.png``); GIF: video of the gait (MuJoCo)."""
+        """PNG: tracking; GIF / MP4: video of the gait (MuJoCo), captioned with the
+        step and the fitness so far. Either writes ``<stem>_joints.png`` beside it:
+        the commanded (solid) and actual (dashed) hinge angle of every module."""
         from jaxevo.plot import organism as plot
 
         path = Path(path)
@@ -389,8 +391,15 @@ class OrganismTask(Task):
         plot.joint_angles(
             rollout["commands"], rollout["hinge"], dt=env.control_dt, path=joints
         )
-        if path.suffix.lower() == ".gif":
-            message = plot.try_render_video(env, rollout["qpos"], path)
+        if path.suffix.lower() in (".gif", ".mp4"):
+            com_so_far = [com[: k + 1] for k in range(len(com))]
+            fitness = [
+                sum(float(w) * float(FITNESS[n](c)) for n, w in params.weights.items())
+                for c in com_so_far
+            ]
+            message = plot.try_render_video(
+                env, rollout["qpos"], path, title=self.name, fitness=fitness
+            )
             if message:
                 warnings.warn(message, stacklevel=2)
                 plot.tracking(paths, labels=labels, title=self.name).savefig(

@@ -1,4 +1,4 @@
-"""Plots of recorded network activity (issue 10): state traces, spike rasters, synaptic
+"""Plots of recorded network activity: state traces, spike rasters, synaptic
 weights over time, decoded spike outputs against their target.
 
 Inputs are the dicts of ``jaxevo.analysis.activity.record`` / ``Tapped.unpack``: name ->

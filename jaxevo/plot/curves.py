@@ -1,9 +1,12 @@
 """Fitness curves of a run and the default replay drawing of a rollout (matplotlib, Agg).
 
 ``plot_fitness``: best-so-far and generation-mean fitness per sweep point, the line the
-mean across replications and the band their min-max spread. ``plot_rollout``: every
+mean across replications and the band their min-max spread; above ``MAX_LINES`` sweep
+points, a heat map (sweep point x generation, colour = mean across replications) and
+the final best-so-far per sweep point instead, which stay readable at hundreds. ``plot_rollout``: every
 per-step array of a rollout against time (a ``pose`` (T, >=2) array as an x-y path), as a
-PNG, or as a GIF whose frames reveal the episode step by step.
+PNG, or as a GIF (or an MP4, with the ``imageio-ffmpeg`` package) whose frames reveal
+the episode step by step.
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ def plot_fitness(
         title: figure title.
     """
     plt = _pyplot()
+    if len(labels) > MAX_LINES:
+        _plot_fitness_map(plt, metrics, Path(path), labels, title)
+        return
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), squeeze=False)
     for ax, name in zip(axes[0], ("best_so_far", "mean"), strict=True):
         values = np.asarray(metrics[name], np.float64)
@@ -73,6 +79,48 @@ def plot_fitness(
     fig.suptitle(f"{title}: mean across replications, band = min-max")
     fig.tight_layout()
     _save_figure(fig, Path(path))
+    plt.close(fig)
+
+
+def _mean_over_seeds(values: np.ndarray) -> np.ndarray:
+    """(G, S, R) -> (G, S) mean over replications, NaN where none is finite."""
+    values = np.asarray(values, np.float64)
+    values = np.where(np.isfinite(values), values, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=2)
+
+
+def _plot_fitness_map(plt, metrics, path: Path, labels: Sequence[str], title: str):
+    """Many sweep points: heat maps of best-so-far and mean fitness (sweep point x
+    generation) and the final best-so-far per sweep point."""
+    n = len(labels)
+    fig, axes = plt.subplots(
+        1, 3, figsize=(15, 5), gridspec_kw={"width_ratios": [1, 1, 0.8]}
+    )
+    ticks = np.unique(np.linspace(0, n - 1, min(n, 12)).astype(int))
+    for ax, name in zip(axes[:2], ("best_so_far", "mean"), strict=True):
+        image = ax.imshow(
+            _mean_over_seeds(metrics[name]).T,
+            aspect="auto",
+            origin="lower",
+            interpolation="nearest",
+            cmap="viridis",
+        )
+        fig.colorbar(image, ax=ax, label=name.replace("_", " ") + " fitness")
+        ax.set_xlabel("generation")
+        ax.set_yticks(ticks, [labels[i] for i in ticks], fontsize=7)
+        ax.set_title(name.replace("_", " ") + ", mean across replications", fontsize=10)
+    final = _mean_over_seeds(metrics["best_so_far"])[-1]
+    axes[2].plot(final, np.arange(n), ".-", ms=3)
+    axes[2].set_yticks(ticks, [labels[i] for i in ticks], fontsize=7)
+    axes[2].set_ylim(-0.5, n - 0.5)
+    axes[2].set_xlabel("final best so far")
+    axes[2].grid(alpha=0.3)
+    axes[2].set_title("final, per sweep point", fontsize=10)
+    fig.suptitle(f"{title}: {n} sweep points")
+    fig.tight_layout()
+    _save_figure(fig, path)
     plt.close(fig)
 
 
@@ -113,11 +161,23 @@ def _draw(axes, series: Mapping[str, np.ndarray], upto: int | None) -> None:
         ax.set_title(name, fontsize=9)
 
 
+def check_mp4() -> None:
+    """ValueError (one line) unless ``imageio-ffmpeg`` (for ``.mp4``) is installed."""
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise ValueError(
+            "writing .mp4 needs the imageio-ffmpeg package (pip install imageio-ffmpeg)"
+            "; or write a .gif"
+        ) from None
+
+
 def plot_rollout(rollout: Mapping[str, Any], path: str | Path, title: str = "") -> None:
-    """Draw every per-step array of a rollout to ``path`` (.png, or .gif animated)."""
+    """Draw every per-step array of a rollout to ``path`` (.png, or .gif / .mp4
+    animated)."""
     path = Path(path)
-    if path.suffix.lower() not in (".png", ".gif"):
-        raise ValueError(f"replay output {path} must end in .png or .gif")
+    if path.suffix.lower() not in (".png", ".gif", ".mp4"):
+        raise ValueError(f"replay output {path} must end in .png, .gif or .mp4")
     plt = _pyplot()
     series = _series(rollout)
     cols = min(3, len(series))
@@ -152,6 +212,12 @@ def plot_rollout(rollout: Mapping[str, Any], path: str | Path, title: str = "") 
             Image.fromarray(rgba[..., :3]).convert("P", palette=Image.ADAPTIVE)
         )
     plt.close(fig)
+    if path.suffix.lower() == ".mp4":
+        import imageio.v2 as imageio
+
+        check_mp4()
+        imageio.mimsave(path, [np.asarray(f.convert("RGB")) for f in frames], fps=8)
+        return
     out = io.BytesIO()
     frames[0].save(
         out, format="GIF", save_all=True, append_images=frames[1:], duration=120, loop=0

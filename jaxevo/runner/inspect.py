@@ -32,7 +32,7 @@ from jaxevo.runner.evolve import load_config
 from jaxevo.runner.params import split_key, sweep_points
 from jaxevo.tasks import Task
 
-REPLAY_SUFFIXES = (".png", ".gif")
+REPLAY_SUFFIXES = (".png", ".gif", ".mp4")
 
 
 def replay(
@@ -45,7 +45,7 @@ def replay(
     seed: int = 0,
     task: Task | None = None,
 ) -> dict[str, np.ndarray]:
-    """Re-run one best genome and draw it to ``out`` (.png or .gif).
+    """Re-run one best genome and draw it to ``out`` (.png, .gif or .mp4).
 
     Args:
         run_dir: the run directory.
@@ -63,6 +63,10 @@ def replay(
         raise ValueError(f"--out {out} must end in {' or '.join(REPLAY_SUFFIXES)}")
     if not out.parent.is_dir():
         raise ValueError(f"--out {out}: directory {out.parent} does not exist")
+    if out.suffix.lower() == ".mp4":
+        from jaxevo.plot.curves import check_mp4
+
+        check_mp4()
     path = rundir.existing(run_dir)
     config = load_config(path)
     task = task or load_run_task(config, path)
