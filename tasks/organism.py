@@ -398,7 +398,12 @@ class OrganismTask(Task):
                 for c in com_so_far
             ]
             message = plot.try_render_video(
-                env, rollout["qpos"], path, title=self.name, fitness=fitness
+                env,
+                rollout["qpos"],
+                path,
+                title=self.name,
+                fitness=fitness,
+                interpolate=3,
             )
             if message:
                 warnings.warn(message, stacklevel=2)

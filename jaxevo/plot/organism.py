@@ -297,7 +297,7 @@ def render_video(
     fps: float = 10.0,
     title: str = "",
     fitness=None,
-    interpolate: int = 3,
+    interpolate: int = 1,
     **kwargs,
 ) -> int:
     """Write the frames of ``render_frames`` to ``path`` (.gif or .mp4); returns count.

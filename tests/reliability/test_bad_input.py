@@ -188,7 +188,7 @@ def test_existing_run_directory_is_never_touched(capsys, tmp_path, finished):
         (["run", "--resume", finished, "--devices", "2"], r"only 1 local device"),
         (["run", "--resume", finished, "--generations", "-5"], r"generations must be >= 1"),
         (["run", "--resume", tmp_path / "missing"], r"run directory .*missing does not exist"),
-        (["run", "--resume", afile], r"does not exist"),
+        (["run", "--resume", afile], r"is a file, not a jaxevo run directory"),
         (["show", tmp_path], r"is not a jaxevo run directory \(no config.json\)"),
         (["replay", finished, "--out", tmp_path / "r.bmp"], r"must end in .png or .gif"),
         (["replay", finished, "--replication", "-1", "--out", tmp_path / "r.png"],
