@@ -392,7 +392,8 @@ class OrganismTask(Task):
             rollout["commands"], rollout["hinge"], dt=env.control_dt, path=joints
         )
         if path.suffix.lower() in (".gif", ".mp4"):
-            com_so_far = [com[: k + 1] for k in range(len(com))]
+            frames = len(rollout["qpos"])  # com_xy: the start, then one per frame
+            com_so_far = [com[: min(k + 2, len(com))] for k in range(frames)]
             fitness = [
                 sum(float(w) * float(FITNESS[n](c)) for n, w in params.weights.items())
                 for c in com_so_far
