@@ -108,7 +108,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="change the environment for the replay: task.<field> or env.<field>",
     )
     p.add_argument("--seed", type=int, default=0, help="key of the replayed episode")
-    p.add_argument("--out", required=True, help="FILE.png or FILE.gif")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="FILE.png, FILE.gif or FILE.mp4 (needs imageio-ffmpeg); organism tasks "
+        "also write FILE_joints.png, every module's commanded and actual hinge angle",
+    )
     p.set_defaults(func=_cmd_replay)
     p = sub.add_parser("show", help="a table of a run's results")
     p.add_argument("run_dir", metavar="DIR")
