@@ -3,7 +3,12 @@
 ``toy-reach``: a point in the plane driven by an inline 4-4-2 tanh network for
 ``n_steps`` steps from a random start; fitness = -mean distance to a target minus an
 effort cost, both logged as named terms. ``toy-bits``: a weighted OneMax on a bit genome
-(fitness = sum_i w_i b_i), to exercise bit strings and GAs. Both run in milliseconds.
+(fitness = sum_i w_i b_i), to exercise bit strings and GAs. ``toy-qd``: a
+quality-diversity toy whose behaviour descriptor is the first two genes mapped to
+[0, 1]^2 and whose fitness is the negated sphere of the other genes, with the two ZDT1
+objectives (Zitzler, Deb & Thiele 2000) of the genome mapped to [0, 1]^D as
+``objectives`` (negated: maximised), for MAP-Elites, novelty search and NSGA-II. All run
+in milliseconds.
 """
 
 from __future__ import annotations
@@ -176,5 +181,66 @@ class ToyBits(Task):
         return {"bits": bits, "cumulative": jnp.cumsum(bits * params.weight)}
 
 
+@struct.dataclass
+class QDParams:
+    """Sweepable numbers of toy-qd."""
+
+    centre: jax.Array  # (genome_size - 2,) optimum of the fitness genes
+
+
+@dataclasses.dataclass(frozen=True)
+class ToyQD(Task):
+    """Descriptor = first two genes in [0, 1]^2; fitness = -||rest - centre||^2."""
+
+    n_genes: int = 6
+
+    name = "toy-qd"
+    description = (
+        "toy: descriptor = first 2 genes, fitness = -sphere(rest), ZDT1 (QD/MO)"
+    )
+    genome_kind = "real"
+    low = -1.0
+    high = 1.0
+    strategy = "map-elites"
+    strategy_options = {"cells": (8, 8), "min_fitness": -4.0}  # fitness >= -4
+    descriptor_low = (0.0, 0.0)
+    descriptor_high = (1.0, 1.0)
+    objective_reference = (-1.1, -11.0)  # hypervolume reference (f1 <= 1, f2 <= 10)
+    generations = 50
+    pop_size = 32
+    quick = {"generations": 20}
+
+    @property
+    def genome_size(self) -> int:
+        return self.n_genes
+
+    def validate_params(self, params: QDParams) -> None:
+        if self.n_genes < 3:
+            raise ValueError(f"toy-qd needs n_genes >= 3, got {self.n_genes}")
+
+    def default_params(self) -> QDParams:
+        return QDParams(centre=jnp.zeros((self.n_genes - 2,), jnp.float32))
+
+    def evaluate(self, key, genome, params) -> EvalResult:
+        x = genome.astype(jnp.float32)
+        fitness = -jnp.sum((x[2:] - params.centre) ** 2)
+        unit = (jnp.clip(x, -1.0, 1.0) + 1.0) / 2.0
+        f1 = unit[0]
+        g = 1.0 + 9.0 * jnp.mean(unit[1:])
+        f2 = g * (1.0 - jnp.sqrt(f1 / g))
+        return EvalResult(
+            fitness=fitness,
+            terms={"sphere": fitness},
+            network_size=jnp.float32(self.n_genes),
+            descriptor=unit[:2],
+            objectives=-jnp.stack([f1, f2]),
+        )
+
+    def rollout(self, key, genome, params) -> dict[str, jax.Array]:
+        x = genome.astype(jnp.float32)
+        return {"genes": x, "descriptor": (jnp.clip(x[:2], -1.0, 1.0) + 1.0) / 2.0}
+
+
 TOY_REACH = register(ToyReach())
 TOY_BITS = register(ToyBits())
+TOY_QD = register(ToyQD())

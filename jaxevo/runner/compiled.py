@@ -142,8 +142,13 @@ def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys
             credit,
             WORST_FITNESS,
         )
+    extra = {}  # quality-diversity / multi-objective inputs, (S, R, P, n) each
+    if strategy.accepts_descriptors:
+        extra["descriptors"] = results.descriptor.astype(jnp.float32)
+    if strategy.accepts_objectives:
+        extra["objectives"] = results.objectives.astype(jnp.float32)
     states, strategy_metrics = jax.vmap(jax.vmap(strategy.tell))(
-        states, genomes, credit
+        states, genomes, credit, **extra
     )
     states = jax.lax.with_sharding_constraint(states, replicated)
     metrics = _metrics(fitness, states, strategy_metrics, results)
@@ -272,11 +277,44 @@ def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None
                 f"task {task.name!r}: evaluate must return a scalar {name}, "
                 f"got shape {value.shape}"
             )
-    modules = out.module_fitness
-    if modules is not None and len(modules.shape) != 1:
+    for name in ("module_fitness", "descriptor", "objectives"):
+        value = getattr(out, name)
+        if value is not None and len(value.shape) != 1:
+            raise ValueError(
+                f"task {task.name!r}: {name} must be a 1-d array (one value per "
+                f"{'module' if name == 'module_fitness' else name.rstrip('s')}), got "
+                f"shape {value.shape}"
+            )
+
+
+def check_strategy_inputs(task: Any, strategy: Any, genome_size: int, dtype, params):
+    """Raise ValueError (one line) if ``strategy`` reads descriptors / objectives that
+    ``task.evaluate`` does not return, or of another length than it expects."""
+    if not (strategy.accepts_descriptors or strategy.accepts_objectives):
+        return
+    genome = jax.ShapeDtypeStruct((genome_size,), dtype)
+    one = jax.tree_util.tree_map(
+        lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), params
+    )
+    out = jax.eval_shape(task.evaluate, jax.random.key(0), genome, one)
+    name = getattr(strategy, "name", type(strategy).__name__)
+    if strategy.accepts_descriptors:
+        if out.descriptor is None:
+            raise ValueError(
+                f"strategy {name} needs behaviour descriptors: task {task.name!r} "
+                "returns no EvalResult.descriptor (use a QD task or another strategy)"
+            )
+        want = getattr(strategy, "n_descriptors", 0)
+        if want and out.descriptor.shape != (want,):
+            raise ValueError(
+                f"task {task.name!r} returns descriptors of shape "
+                f"{out.descriptor.shape}; the strategy's descriptor bounds have {want} "
+                f"dimension(s): give descriptor_low/high {out.descriptor.shape[0]} values"
+            )
+    if strategy.accepts_objectives and out.objectives is None:
         raise ValueError(
-            f"task {task.name!r}: module_fitness must have shape (n_modules,), got "
-            f"{modules.shape}"
+            f"strategy {name} needs objectives: task {task.name!r} returns no "
+            "EvalResult.objectives (use a multi-objective task or another strategy)"
         )
 
 

@@ -292,6 +292,14 @@ def make_strategy(config: RunConfig, task: Task) -> Any:
             options.setdefault("high", task.high)
     elif "genome_kind" in accepted:
         options.setdefault("genome_kind", task.genome_kind)
+    for name in ("descriptor_low", "descriptor_high"):  # a QD task's descriptor box
+        if name in accepted and getattr(task, name, None) is not None:
+            options.setdefault(name, tuple(getattr(task, name)))
+    if "n_descriptors" in accepted and getattr(task, "descriptor_low", None):
+        options.setdefault("n_descriptors", len(task.descriptor_low))
+    if "n_objectives" in accepted and getattr(task, "objective_reference", None):
+        options.setdefault("n_objectives", len(task.objective_reference))
+        options.setdefault("hv_reference", tuple(task.objective_reference))
     strategy = strategies.make(
         config.strategy,
         pop_size=config.pop_size,

@@ -211,6 +211,9 @@ def resume(
 def _check_task_outputs(plan: Plan) -> None:
     dtype = np.uint8 if plan.task.genome_kind == "bits" else np.float32
     compiled.check_evaluate(plan.task, plan.task.genome_size, dtype, plan.task_params)
+    compiled.check_strategy_inputs(
+        plan.task, plan.strategy, plan.task.genome_size, dtype, plan.task_params
+    )
 
 
 def _init_states(plan: Plan, mesh) -> PyTree:

@@ -11,7 +11,12 @@ Every strategy follows the contract of :mod:`jaxevo.strategies.base`::
 Registered names (``names()``): ``ga`` (generic, composable), ``ga-paper002`` (paper
 002's GA on bit strings), ``openes`` (Salimans 2017), ``snes`` (Schaul 2011), ``cmaes``
 (Hansen 2016), ``sep-cmaes`` (Ros & Hansen 2008), ``pgpe`` (Sehnke 2010 with ClipUp,
-Toklu 2020) and ``evosax`` (any evosax algorithm through an adapter).
+Toklu 2020) and ``evosax`` (any evosax algorithm through an adapter); structure
+evolution ``ens3`` / ``eant``; per-module populations ``per-module``; quality-diversity
+``map-elites`` / ``cvt-map-elites`` (``jaxevo.strategies.map_elites``), ``novelty``
+(``jaxevo.strategies.novelty``) and multi-objective ``nsga2``
+(``jaxevo.strategies.nsga2``), whose ``tell`` also takes ``descriptors=`` /
+``objectives=``.
 """
 
 from __future__ import annotations
@@ -182,5 +187,10 @@ __all__ = [
     "register",
 ]
 
+from jaxevo.strategies import (  # noqa: E402, F401  (each registers its names)
+    map_elites,
+    novelty,
+    nsga2,
+    structure,
+)
 from jaxevo.strategies import modules as _modules  # noqa: E402, F401  (per-module)
-from jaxevo.strategies import structure  # noqa: E402, F401  (registers "ens3", "eant")

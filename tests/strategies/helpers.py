@@ -54,6 +54,22 @@ def run_scan(strategy, params, fitness_fn, gens, key, init_genome=None):
     return jax.lax.scan(body, state, jax.random.split(k_run, gens))
 
 
+def descriptors_of(strategy: S.Strategy, genomes: jax.Array) -> jax.Array:
+    """A deterministic behaviour descriptor for QD strategies: tanh of the first genes."""
+    n = strategy.n_descriptors
+    return jnp.tanh(genomes[:, :n].astype(jnp.float32))
+
+
+def tell(strategy: S.Strategy, state, genomes, fitness):
+    """``strategy.tell``, with descriptors (``descriptors_of``) where it reads them
+    (objectives default to the fitness)."""
+    if strategy.accepts_descriptors:
+        return strategy.tell(
+            state, genomes, fitness, descriptors=descriptors_of(strategy, genomes)
+        )
+    return strategy.tell(state, genomes, fitness)
+
+
 def leaves_np(tree) -> list[np.ndarray]:
     """Leaves as NumPy arrays (PRNG keys as their raw data)."""
     out = []

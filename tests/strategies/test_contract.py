@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import jaxevo.strategies as S
-from tests.strategies.helpers import DIM, POP, leaves_np, small, sphere
+from tests.strategies.helpers import DIM, POP, leaves_np, small, sphere, tell
 
 NAMES = S.names()
 GENS = 5
@@ -22,7 +22,7 @@ def _loop(strategy, key, fitness_fn=sphere, gens=GENS):
     genomes_seen, metrics_seen = [], []
     for k in jax.random.split(k_run, gens):
         genomes, state = strategy.ask(k, state)
-        state, metrics = strategy.tell(state, genomes, fitness_fn(genomes))
+        state, metrics = tell(strategy, state, genomes, fitness_fn(genomes))
         genomes_seen.append(np.asarray(genomes))
         metrics_seen.append(jax.tree_util.tree_map(np.asarray, metrics))
     return state, genomes_seen, metrics_seen
@@ -115,7 +115,7 @@ def _check_loop_equals_scan_and_contract_fields(strategy):
 
     def body(state, k):
         genomes, state = strategy.ask(k, state)
-        state, metrics = strategy.tell(state, genomes, sphere(genomes))
+        state, metrics = tell(strategy, state, genomes, sphere(genomes))
         return state, (genomes, metrics)
 
     scan_state, (scan_genomes, scan_metrics) = jax.jit(
@@ -137,7 +137,11 @@ def _check_loop_equals_scan_and_contract_fields(strategy):
     assert scan_genomes.dtype == strategy.dtype
     if strategy.genome_kind == "bits":
         assert set(np.unique(scan_genomes)) <= {0, 1}
-    assert set(scan_metrics) == {"best", "mean", "std", "best_so_far", "n_invalid"}
+    standard = {"best", "mean", "std", "best_so_far", "n_invalid"}
+    if strategy.accepts_descriptors or strategy.accepts_objectives:
+        assert standard < set(scan_metrics)  # plus the QD / MO metrics
+    else:
+        assert set(scan_metrics) == standard
     assert int(state.generation) == GENS and state.generation.dtype == jnp.int32
     bests = np.array([m["best"] for m in metrics_seen])
     assert float(state.best_fitness) == pytest.approx(bests.max())
@@ -171,8 +175,8 @@ def _check_invalid_fitness_never_poisons_state_or_metrics(strategy, name):
         if gen == 3:
             bad[:] = True  # a whole generation invalid
         fitness[bad] = rng.choice([np.nan, np.inf, -np.inf], size=bad.sum())
-        state, metrics = strategy.tell(
-            state, genomes, jnp.asarray(fitness, jnp.float32)
+        state, metrics = tell(
+            strategy, state, genomes, jnp.asarray(fitness, jnp.float32)
         )
         valid = fitness[~bad].astype(np.float32)
         assert int(metrics["n_invalid"]) == bad.sum()
