@@ -207,8 +207,9 @@ def improvement_fitness(
 ) -> jax.Array:
     """CMA-ME improvement ranking of a batch against ``archive`` (before insertion).
 
-    Returns (P,) float32: the candidate's position from the worst (0) to the best
-    (P - 1) in the order of the module docstring; invalid candidates get -inf.
+    Returns (P,) float32: the candidate's position in the order of the module
+    docstring counted from the worst (0) to the best (P - 1), invalid candidates
+    counted as the worst; invalid candidates themselves get -inf.
     """
     pop = fitness.shape[0]
     occupied = archive.filled[cell]

@@ -6,8 +6,10 @@ fast non-dominated sorting (``non_dominated_ranks``: front 0 is non-dominated; a
 is peeled per step of a ``lax.while_loop``, O(n^2) work per front) and, within each
 front, by crowding distance (``crowding_distance``, pymoo's normalisation: for each
 objective the gap between a point's two neighbours in its front divided by the front's
-range, summed and divided by the number of objectives; the two extremes of each
-objective get +inf, a front of 1 or 2 points is all +inf; a zero range contributes 0).
+range, summed and divided by the number of objectives; neighbours in the order of the
+negated objective, ties by index; the two extremes of each
+objective get +inf, a front of 1 or 2 points is all +inf; an objective with a zero range
+in the front contributes 0, extremes included).
 The P best by (rank ascending, crowding descending, index ascending) survive as
 parents; binary tournaments on (rank, crowding) pick mating parents and the variation
 makes the next offspring:
@@ -87,7 +89,7 @@ def crowding_distance(objectives: jax.Array, rank: jax.Array) -> jax.Array:
     total = jnp.zeros((n,), jnp.float32)
     inf = jnp.float32(jnp.inf)
     for k in range(m):
-        f = objectives[:, k].astype(jnp.float32)
+        f = -objectives[:, k].astype(jnp.float32)  # minimised, as pymoo sorts
         order = jnp.lexsort((index, f, rank))  # by front, then objective, then index
         fs, rs = f[order], rank[order]
         prev_same = jnp.concatenate([jnp.array([False]), rs[1:] == rs[:-1]])
@@ -97,10 +99,12 @@ def crowding_distance(objectives: jax.Array, rank: jax.Array) -> jax.Array:
         lo = jax.ops.segment_min(fs, rs, num_segments=n + 1)[rs]
         hi = jax.ops.segment_max(fs, rs, num_segments=n + 1)[rs]
         span = hi - lo
-        gap = jnp.where(span > 0, (f_next - f_prev) / jnp.where(span > 0, span, 1.0), 0)
-        gap = jnp.where(prev_same & next_same, gap, inf)
+        ok = span > 0
+        gap = jnp.where(ok, (f_next - f_prev) / jnp.where(ok, span, 1.0), 0.0)
+        gap = jnp.where(prev_same & next_same, gap, jnp.where(ok, inf, 0.0))
         total = total.at[order].add(gap)
-    return total / m
+    size = jax.ops.segment_sum(jnp.ones((n,), jnp.int32), rank, num_segments=n + 1)
+    return jnp.where(size[rank] <= 2, inf, total / m)
 
 
 def survival_order(rank: jax.Array, crowding: jax.Array) -> jax.Array:
