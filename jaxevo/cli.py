@@ -98,7 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="key of the replayed episode")
     p.add_argument("--out", required=True, help="FILE.png or FILE.gif")
     p.set_defaults(func=_cmd_replay)
-    p = sub.add_parser("show", help="a table of a run's results")
+    p = sub.add_parser(
+        "show", help="a table of a run's results (QD / MO: metrics and plots too)"
+    )
     p.add_argument("run_dir", metavar="DIR")
     p.set_defaults(func=_cmd_show)
     return parser
@@ -283,9 +285,12 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_show(args) -> int:
+    from jaxevo.plot.qd import qd_plots
     from jaxevo.runner.inspect import table
 
     print(table(args.run_dir))
+    for path in qd_plots(args.run_dir, overwrite=False):  # QD / MO runs only
+        print(f"plot: {path}")
     return 0
 
 

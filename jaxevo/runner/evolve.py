@@ -436,6 +436,9 @@ def _best(states: PyTree) -> tuple[np.ndarray, np.ndarray]:
 def _save(run_dir, plan, states, history, generation, elapsed) -> None:
     genomes, fitness = _best(states)
     rundir.write_best(run_dir / rundir.BEST, genomes, fitness, plan.seeds)
+    export = getattr(plan.strategy, "export_archive", None)
+    if export is not None:  # QD / MO: the archive or parents, for plots and analysis
+        rundir.write_archive(run_dir / rundir.ARCHIVE, export(states))
     meta = {
         "generation": int(generation),
         "elapsed_s": float(elapsed),
@@ -533,3 +536,7 @@ def _plot(run_dir: Path, plan: Plan, metrics: Mapping[str, np.ndarray]) -> None:
     plot_fitness(
         metrics, run_dir / rundir.PLOTS / "fitness.png", labels, plan.config.task
     )
+    if hasattr(plan.strategy, "export_archive"):
+        from jaxevo.plot.qd import qd_plots
+
+        qd_plots(run_dir)

@@ -20,6 +20,8 @@ from jaxevo.runner.params import split_key, sweep_points
 from jaxevo.tasks import Task
 
 REPLAY_SUFFIXES = (".png", ".gif")
+# Quality-diversity / multi-objective metrics shown (mean over seeds) when logged.
+QD_COLUMNS = ("qd_score", "coverage", "archive_size", "novelty_mean", "hypervolume")
 
 
 def replay(
@@ -88,7 +90,8 @@ def _check_index(flag: str, value: int, n: int) -> None:
 
 
 def table(run_dir: str | Path) -> str:
-    """A plain-text table of a run: per sweep point the best-so-far across seeds."""
+    """A plain-text table of a run: per sweep point the best-so-far across seeds, and
+    the final QD / MO metrics (``QD_COLUMNS``, mean over seeds) when the run logs them."""
     path = rundir.existing(run_dir)
     config = load_config(path)
     names, metrics = rundir.read_metrics(path / rundir.METRICS)
@@ -137,6 +140,10 @@ def table(run_dir: str | Path) -> str:
                 _num(last["network_size"][s, top]),
             ]
         )
+    extra = [n for n in QD_COLUMNS if f"strategy_{n}" in last]
+    header += [n.replace("_", " ") for n in extra]
+    for s, row in enumerate(rows):
+        row += [_num(np.nanmean(last[f"strategy_{n}"][s])) for n in extra]
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     for row in [header, *rows]:
         lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))

@@ -5,6 +5,7 @@ Layout::
     DIR/config.json          resolved RunConfig + format + jaxevo version
     DIR/metrics.csv          one row per (generation, sweep point, replication)
     DIR/best_genomes.npz     genomes (S, R, D), fitness (S, R), seeds (R,)
+    DIR/archive.npz          QD / MO strategies: the final archive or parents (S, R, ...)
     DIR/checkpoints/         latest.msgpack, previous.msgpack (jaxevo.checkpoint)
     DIR/plots/fitness.png    curves across replications, per sweep point
     DIR/summary.json         final numbers per sweep point
@@ -33,6 +34,7 @@ from jaxevo.checkpoint import TMP_MARK, remove_stale_tmp, write_atomic
 CONFIG = "config.json"
 METRICS = "metrics.csv"
 BEST = "best_genomes.npz"
+ARCHIVE = "archive.npz"
 SUMMARY = "summary.json"
 CHECKPOINTS = "checkpoints"
 PLOTS = "plots"
@@ -237,3 +239,24 @@ def read_best(path: str | Path) -> dict[str, np.ndarray]:
     except Exception as err:
         raise ValueError(f"{path} is corrupt ({type(err).__name__}: {err})") from err
     return out
+
+
+def write_archive(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
+    """archive.npz: a QD / MO strategy's ``export_archive`` arrays (no pickle)."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **{k: np.asarray(v) for k, v in arrays.items()})
+    write_atomic(path, buffer.getvalue())
+
+
+def read_archive(path: str | Path) -> dict[str, np.ndarray]:
+    """Load archive.npz (no pickle); ValueError naming the file if bad."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise ValueError(
+            f"{path} is missing: the run has no finished chunk yet"
+        ) from None
+    except Exception as err:
+        raise ValueError(f"{path} is corrupt ({type(err).__name__}: {err})") from err
