@@ -25,6 +25,7 @@ from jaxevo.runner import params as P
 from jaxevo.runner.config import make_strategy
 from jaxevo.strategies.base import Strategy
 from jaxevo.tasks import get, names
+from tests.strategies.helpers import tell
 
 F32_MAX = float(np.finfo(np.float32).max)
 SPECIAL = (np.nan, np.inf, -np.inf)
@@ -254,8 +255,8 @@ def test_every_strategy_survives_fuzzed_genomes_and_fitness(name, example):
         fitness[2] = rng.choice(SPECIAL)
         fitness[3] = 1e30 if generation == 0 else fitness[3]
         bad[2] = True
-        state, metrics = strategy.tell(
-            state, jnp.asarray(genomes), jnp.asarray(fitness)
+        state, metrics = tell(  # QD strategies: descriptors = tanh of the genes
+            strategy, state, jnp.asarray(genomes), jnp.asarray(fitness)
         )
         extra = int(metrics["n_invalid"]) - int(bad.sum())
         assert extra in ((0, 1) if real else (0,)), (generation, extra)

@@ -22,7 +22,9 @@ def test_builtin_toy_tasks_are_registered():
 
 
 def test_get_unknown_lists_valid_names():
-    with pytest.raises(ValueError, match="unknown task 'nope'.*toy-bits, toy-reach"):
+    with pytest.raises(
+        ValueError, match="unknown task 'nope'.*toy-bits, toy-qd, toy-reach"
+    ):
         tasks.get("nope")
 
 

@@ -15,7 +15,8 @@ from jaxevo.genome import GraphSpec, graph_vector_size, is_consistent, vector_to
 from jaxevo.genome.graph import n_connections, n_hidden
 from jaxevo.strategies import archive as arc
 from jaxevo.strategies import nsga2 as N
-from tests.strategies.helpers import leaves_np, sphere
+from jaxevo.strategies import variation as V
+from tests.strategies.helpers import leaves_np, small, sphere
 
 
 # --------------------------------------------------------------- NumPy references
@@ -155,6 +156,32 @@ def test_knn_novelty_and_ring_archive_equal_numpy():
     assert np.asarray(full).all() and int(ptr) == (3 + 6) % 4
 
 
+def test_isoline_sbx_and_polynomial_operators():
+    """Iso+LineDD equals its equation on the same normal draws (float64 NumPy); SBX
+    children stay in the bounds and, with the bounds far away (a symmetric spread),
+    keep the parents' per-gene sum; polynomial mutation stays in the bounds and
+    mutates about rate x genes."""
+    key = jax.random.key(8)
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1, 1, (64, 5)).astype(np.float32)
+    y = rng.uniform(-1, 1, (64, 5)).astype(np.float32)
+    got = np.asarray(V.isoline(key, x, y, 0.05, 0.3))
+    k_iso, k_line = jax.random.split(key)
+    iso = np.asarray(jax.random.normal(k_iso, x.shape), np.float64)
+    line = np.asarray(jax.random.normal(k_line, (64, 1)), np.float64)
+    np.testing.assert_allclose(got, x + 0.05 * iso + 0.3 * line * (y - x), atol=1e-6)
+    low, high = jnp.full(5, -1.0), jnp.full(5, 1.0)
+    c1, c2 = V.sbx(key, x, y, 15.0, 1.0, 0.5, low, high)
+    assert np.all(np.abs(np.asarray(c1)) <= 1) and np.all(np.abs(np.asarray(c2)) <= 1)
+    assert not np.allclose(np.asarray(c1), x)
+    far = jnp.full(5, 1e4)  # bounds far away: the spread is symmetric, sums kept
+    c1, c2 = V.sbx(key, x, y, 15.0, 1.0, 0.5, -far, far)
+    np.testing.assert_allclose(np.asarray(c1 + c2), x + y, atol=1e-3)
+    m = np.asarray(V.polynomial(key, jnp.asarray(x), 20.0, 0.2, low, high))
+    assert np.all(np.abs(m) <= 1)
+    assert 0.1 < np.mean(m != x) < 0.3
+
+
 # ------------------------------------------------------------------ NSGA-II parity
 def test_ranks_and_crowding_equal_pymoo_on_random_fronts():
     pytest.importorskip("pymoo")
@@ -263,7 +290,7 @@ def test_bad_novelty_and_nsga2_config_and_missing_descriptors():
     ):
         with pytest.raises(ValueError, match=match):
             S.make(name, pop_size=8, genome_size=4, **options)
-    me = S.make("map-elites", pop_size=8, genome_size=4, cells=2)
+    me = small("map-elites")  # the contract test's instance: compiled once
     state = me.init(jax.random.key(0))
     genomes, state = me.ask(jax.random.key(1), state)
     with pytest.raises(ValueError, match="needs descriptors="):
@@ -273,12 +300,10 @@ def test_bad_novelty_and_nsga2_config_and_missing_descriptors():
 
 
 def test_nan_descriptor_is_invalid_never_inserted_and_state_stays_finite():
-    me = S.make(
-        "map-elites", pop_size=8, genome_size=4, cells=(3, 3), low=-1.0, high=1.0
-    )
+    me = small("map-elites")
     state = me.init(jax.random.key(0))
     genomes, state = me.ask(jax.random.key(1), state)
-    desc = np.asarray(genomes[:, :2], np.float32).copy() * 0.5 + 0.5
+    desc = np.tanh(np.asarray(genomes[:, :2], np.float32))
     desc[[1, 4], 0] = np.nan
     desc[6, 1] = np.inf
     state, m = me.tell(state, genomes, sphere(genomes), descriptors=jnp.asarray(desc))
@@ -296,15 +321,13 @@ def _first_genes(genomes):
     return (jnp.clip(genomes[:, :2].astype(jnp.float32), -1, 1) + 1) / 2
 
 
-def test_emitters_fill_the_archive_real_cvt_isoline_and_cmaes():
-    """Every emitter: archive grows, every elite sits in the cell of its descriptor,
-    QD score / coverage agree with the archive; CMA-ME's emitter moves its mean."""
+def test_cmaes_emitter_fills_the_archive():
+    """A strategy as emitter, CMA-ES told the improvement ranking (the Gaussian emitter
+    and the CVT run in the contract, runner and learning tests): archive grows, every
+    elite sits in the cell of its descriptor, QD score / coverage agree with the
+    archive; the emitter's mean moves."""
     common = dict(pop_size=16, genome_size=4, low=-1.0, high=1.0)
-    for name, options in (
-        ("map-elites", dict(cells=(4, 4), emitter="isoline")),
-        ("cvt-map-elites", dict(n_centroids=10, cvt_samples=300)),
-        ("map-elites", dict(cells=(4, 4), emitter="cmaes")),
-    ):
+    for name, options in (("map-elites", dict(cells=(4, 4), emitter="cmaes")),):
         me = S.make(name, **common, **options)
         state, m = _run(me, 6, sphere, _first_genes)
         a = jax.device_get(state.archive)
@@ -323,7 +346,10 @@ def test_emitters_fill_the_archive_real_cvt_isoline_and_cmaes():
             assert not np.allclose(np.asarray(state.emitter.mean), 0.0)
 
 
-def test_bit_genomes_map_elites_novelty_nsga2():
+def test_bit_genomes_map_elites():
+    """Bit strings (uint8) stay bits in the archive. (Novelty search on bits is its GA
+    base with genome_kind="bits"; NSGA-II's bit variation is the GA's uniform crossover
+    and bit flips, ``operators``.)"""
     d = 12
 
     def bits_desc(g):
@@ -333,34 +359,23 @@ def test_bit_genomes_map_elites_novelty_nsga2():
     def ones(g):
         return jnp.sum(g.astype(jnp.float32), axis=1)
 
-    def two(g):
-        g = g.astype(jnp.float32)
-        return jnp.stack([g[:, :6].sum(1), -g.sum(1) + 2 * g[:, 6:].sum(1)], axis=1)
-
     me = S.make(
         "map-elites", pop_size=16, genome_size=d, genome_kind="bits", cells=(7, 7),
         descriptor_low=(0.0, 0.0), descriptor_high=(1.0001, 1.0001),
     )  # fmt: skip
     state, m = _run(me, 8, ones, bits_desc)
     assert state.archive.genomes.dtype == jnp.uint8 and m["archive_size"] >= 10
-    ns = S.make("novelty", pop_size=16, genome_size=d, genome_kind="bits", k=4)
-    state, m = _run(ns, 5, ones, bits_desc)
-    assert state.base.population.dtype == jnp.uint8 and m["novelty_mean"] > 0
-    mo = S.make("nsga2", pop_size=16, genome_size=d, genome_kind="bits")
-    state, m = _run(mo, 5, ones, objective_fn=two)
-    assert set(np.unique(np.asarray(state.parents))) <= {0, 1}
-    assert m["front_size"] >= 1
 
 
-GRAPH = dict(max_nodes=6, n_inputs=2, n_outputs=1)
+GRAPH = dict(max_nodes=5, n_inputs=2, n_outputs=1)
 GSPEC = GraphSpec(**GRAPH)
 
 
-def test_graph_genomes_evolve_topology_under_map_elites_and_nsga2():
+def test_graph_genomes_evolve_topology_under_map_elites():
     """QD with topology evolution: the descriptor is (hidden neurons, links) of the
     decoded graph; the archive fills cells of several sizes, every genome stays a
-    consistent graph. (Novelty search on graphs is ``base="ens3"``: the registered
-    structure strategy, driven like the GA base tested above.)"""
+    consistent graph. (NSGA-II's variation="graph" calls the same ``GraphOps.mutate``;
+    novelty search on graphs is ``base="ens3"``, the registered structure strategy.)"""
     size = graph_vector_size(GSPEC)
     opts = dict(GRAPH, variation="ens3")
 
@@ -376,18 +391,43 @@ def test_graph_genomes_evolve_topology_under_map_elites_and_nsga2():
 
     me = S.make(
         "map-elites", pop_size=16, genome_size=size, emitter="graph",
-        emitter_options=opts, descriptor_low=(0, 0), descriptor_high=(4, 16),
-        cells=(4, 8),
+        emitter_options=opts, descriptor_low=(0, 0), descriptor_high=(2, 12),
+        cells=(2, 6),
     )  # fmt: skip
     state, m = _run(me, 8, fit, sizes)
     a = jax.device_get(state.archive)
     assert len(np.unique(a.descriptors[a.filled][:, 0])) >= 2  # several topologies
-    mo = S.make(
-        "nsga2", pop_size=16, genome_size=size, variation="graph", emitter_options=opts
+    ok = jax.vmap(lambda v: is_consistent(vector_to_graph(GSPEC, v), GSPEC))(
+        jnp.asarray(a.genomes[a.filled])
     )
-    state_m, _ = _run(mo, 3, fit, objective_fn=lambda g: -sizes(g))
-    for genomes in (a.genomes[a.filled], state_m.offspring):
-        ok = jax.vmap(lambda v: is_consistent(vector_to_graph(GSPEC, v), GSPEC))(
-            jnp.asarray(genomes)
-        )
-        assert np.all(np.asarray(ok))
+    assert np.all(np.asarray(ok))
+
+
+def test_novelty_scores_told_to_the_ga_equal_numpy_for_each_combination():
+    """The base GA is told novelty (k-NN against batch + archive, NumPy reference),
+    or ``w * novelty + (1 - w) * fitness``: its next population equals the GA told
+    that score directly."""
+    rng = np.random.default_rng(6)
+    ns = S.make("novelty", pop_size=12, genome_size=3, k=3, archive_size=8,
+                combine="weighted")  # fmt: skip
+    for w in (1.0, 0.3):  # weight 1: pure novelty, as combine="novelty" tells
+        params = ns.default_params().replace(novelty_weight=jnp.float32(w))
+        state = ns.init(jax.random.key(0), params)
+        for gen in range(3):
+            genomes, state = ns.ask(jax.random.key(gen + 1), state)
+            fitness = jnp.asarray(rng.normal(size=12), jnp.float32)
+            desc = genomes[:, :2]
+            nov = ref_knn(
+                np.asarray(desc, np.float64), np.ones(12, bool),
+                np.asarray(state.archive, np.float64), np.asarray(state.filled), 3,
+            )  # fmt: skip
+            score = w * nov + (1 - w) * np.asarray(fitness, np.float64)
+            expect, _ = ns.base_strategy.tell(
+                state.base, genomes, jnp.asarray(score, jnp.float32)
+            )
+            state, m = ns.tell(state, genomes, fitness, descriptors=desc)
+            np.testing.assert_array_equal(
+                np.asarray(state.base.population), np.asarray(expect.population)
+            )
+            np.testing.assert_allclose(m["novelty_max"], nov.max(), rtol=1e-5)
+        assert int(m["archive_size"]) == int(np.asarray(state.filled).sum()) > 0
