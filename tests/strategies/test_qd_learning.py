@@ -4,7 +4,8 @@
 - MAP-Elites from one start genome (all copies of 0, so the first batch sits in the
   centre cells) must spread over the 8 x 8 grid of the first two genes;
 - novelty search must find the narrow goal of a deceptive 2-D toy (fitness leads to a
-  trap on the other side) that the same GA driven by fitness never finds.
+  trap on the other side) that the same GA driven by fitness never finds;
+- NSGA-II must approach the ZDT1 front (hypervolume).
 """
 
 from __future__ import annotations
@@ -93,12 +94,52 @@ def deceptive_runs(seeds: np.ndarray, novelty: bool) -> np.ndarray:
     return np.asarray(jax.jit(jax.vmap(one))(jnp.asarray(seeds)))
 
 
+def zdt1(g):
+    """ZDT1 (Zitzler, Deb & Thiele 2000) on genes in [0, 1], negated (maximised)."""
+    f1 = g[:, 0]
+    h = 1.0 + 9.0 * jnp.mean(g[:, 1:], axis=1)
+    return -jnp.stack([f1, h * (1.0 - jnp.sqrt(f1 / h))], axis=1)
+
+
+def nsga2_runs(seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, last) hypervolume of NSGA-II (SBX + polynomial mutation, pop 32, 30
+    generations) on 6-gene ZDT1, reference (-1.1, -11); the true front's is 11.767."""
+    mo = S.make(
+        "nsga2", pop_size=32, genome_size=6, low=0.0, high=1.0,
+        hv_reference=(-1.1, -11.0),
+    )  # fmt: skip
+    params = mo.default_params()
+
+    def one(seed):
+        k_init, k_run = jax.random.split(jax.random.key(seed))
+        state = mo.init(k_init, params)
+
+        def body(state, k):
+            genomes, state = mo.ask(k, state)
+            obj = zdt1(genomes)
+            return mo.tell(state, genomes, obj[:, 1], objectives=obj)
+
+        _, m = jax.lax.scan(body, state, jax.random.split(k_run, 30))
+        return m["hypervolume"][0], m["hypervolume"][-1]
+
+    first, last = jax.jit(jax.vmap(one))(jnp.asarray(seeds))
+    return np.asarray(first), np.asarray(last)
+
+
 def test_map_elites_spreads_from_one_start_genome():
     """Seeds 0-19 (AVX2 and SSE4.2 alike): final coverage min 0.547, median 0.727,
     max 0.891 of the 64 cells (the first batch fills ~1-4 centre cells); the test's 4
     seeds must each exceed 0.45."""
     coverage = coverage_runs(np.arange(4))
     assert np.all(coverage > 0.45), coverage
+
+
+def test_nsga2_approaches_the_zdt1_front():
+    """Seeds 0-19 (AVX2 and SSE4.2 alike): hypervolume after generation 1 min 8.17,
+    median 8.91, max 9.74; after 30 min 11.48, median 11.67 (true front 11.767); gain
+    min 1.95. The test's 4 seeds must each end above 11.3 and gain more than 1.5."""
+    first, last = nsga2_runs(np.arange(4))
+    assert np.all(last > 11.3) and np.all(last - first > 1.5), (first, last)
 
 
 def test_novelty_search_escapes_the_deceptive_trap_fitness_does_not():
@@ -114,6 +155,11 @@ if __name__ == "__main__":
     c = coverage_runs(seeds)
     print(f"coverage over {len(seeds)} seeds: min {c.min():.4f} median "
           f"{np.median(c):.4f} max {c.max():.4f}")  # fmt: skip
+    first, last = nsga2_runs(seeds)
+    gain = last - first
+    print(f"nsga2 hypervolume: first min {first.min():.4f} median {np.median(first):.4f}"
+          f" max {first.max():.4f}; last min {last.min():.4f} median "
+          f"{np.median(last):.4f}; gain min {gain.min():.4f}")  # fmt: skip
     for novelty in (True, False):
         found = deceptive_runs(seeds, novelty)
         print(
