@@ -115,7 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
         "also write FILE_joints.png, every module's commanded and actual hinge angle",
     )
     p.set_defaults(func=_cmd_replay)
-    p = sub.add_parser("show", help="a table of a run's results")
+    p = sub.add_parser(
+        "show", help="a table of a run's results (QD / MO: metrics and plots too)"
+    )
     p.add_argument("run_dir", metavar="DIR")
     p.set_defaults(func=_cmd_show)
     return parser
@@ -435,9 +437,12 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_show(args) -> int:
+    from jaxevo.plot.qd import qd_plots
     from jaxevo.runner.inspect import table
 
     print(table(args.run_dir))
+    for path in qd_plots(args.run_dir, overwrite=False):  # QD / MO runs only
+        print(f"plot: {path}")
     return 0
 
 

@@ -242,6 +242,9 @@ def resume(
 def _check_task_outputs(plan: Plan) -> None:
     dtype = np.uint8 if plan.task.genome_kind == "bits" else np.float32
     compiled.check_evaluate(plan.task, plan.task.genome_size, dtype, plan.task_params)
+    compiled.check_strategy_inputs(
+        plan.task, plan.strategy, plan.task.genome_size, dtype, plan.task_params
+    )
 
 
 def _init_states(plan: Plan, mesh) -> PyTree:
@@ -472,6 +475,9 @@ def _best(states: PyTree) -> tuple[np.ndarray, np.ndarray]:
 def _save(run_dir, plan, states, history, generation, elapsed) -> None:
     genomes, fitness = _best(states)
     rundir.write_best(run_dir / rundir.BEST, genomes, fitness, plan.seeds)
+    export = getattr(plan.strategy, "export_archive", None)
+    if export is not None:  # QD / MO: the archive or parents, for plots and analysis
+        rundir.write_archive(run_dir / rundir.ARCHIVE, export(states))
     meta = {
         "generation": int(generation),
         "elapsed_s": float(elapsed),
@@ -576,3 +582,7 @@ def _plot(run_dir: Path, plan: Plan, metrics: Mapping[str, np.ndarray]) -> None:
     plot_fitness(
         metrics, run_dir / rundir.PLOTS / "fitness.png", labels, plan.config.task
     )
+    if hasattr(plan.strategy, "export_archive"):
+        from jaxevo.plot.qd import qd_plots
+
+        qd_plots(run_dir)

@@ -33,6 +33,8 @@ from jaxevo.runner.params import split_key, sweep_points
 from jaxevo.tasks import Task
 
 REPLAY_SUFFIXES = (".png", ".gif", ".mp4")
+# Quality-diversity / multi-objective metrics shown (mean over seeds) when logged.
+QD_COLUMNS = ("qd_score", "coverage", "archive_size", "novelty_mean", "hypervolume")
 
 
 def replay(
@@ -111,7 +113,8 @@ def _check_index(flag: str, value: int, n: int) -> None:
 
 
 def table(run_dir: str | Path) -> str:
-    """A plain-text table of a run: per sweep point the best-so-far across seeds."""
+    """A plain-text table of a run: per sweep point the best-so-far across seeds, and
+    the final QD / MO metrics (``QD_COLUMNS``, mean over seeds) when the run logs them."""
     path = rundir.existing(run_dir)
     config = load_config(path)
     names, metrics = rundir.read_metrics(path / rundir.METRICS)
@@ -142,15 +145,19 @@ def table(run_dir: str | Path) -> str:
     rows = []
     with warnings.catch_warnings():  # all-NaN columns (every individual invalid)
         warnings.simplefilter("ignore", RuntimeWarning)
-        _rows(rows, config, points, metrics, path)
+        last = _rows(rows, config, points, metrics, path)
+        extra = [n for n in QD_COLUMNS if f"strategy_{n}" in last]
+        header += [n.replace("_", " ") for n in extra]
+        for point, row in enumerate(rows):
+            row += [_num(np.nanmean(last[f"strategy_{n}"][point])) for n in extra]
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     for row in [header, *rows]:
         lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))
     return "\n".join(lines)
 
 
-def _rows(rows, config, points, metrics, path) -> None:
-    """Append one table row per sweep point (last generation's numbers)."""
+def _rows(rows, config, points, metrics, path) -> dict[str, np.ndarray]:
+    """Append one table row per sweep point; returns the last generation's metrics."""
     last = {n: metrics[n][-1] for n in metrics}
     if len(points) != last["best_so_far"].shape[0]:
         raise ValueError(
@@ -171,6 +178,7 @@ def _rows(rows, config, points, metrics, path) -> None:
                 _num(last["network_size"][s, top]),
             ]
         )
+    return last
 
 
 def _num(x: Any) -> str:
