@@ -29,10 +29,15 @@ import jax.numpy as jnp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxevo.runner import sharding
+from jaxevo.tasks.coevolution import is_coevolution
+from jaxevo.tasks.teams import is_heterogeneous_team, team_fitness
 from jaxevo.types import WORST_FITNESS, clean_fitness, valid_mean_std
 
 POP_AXIS = "pop"
 STANDARD_METRICS = ("best", "mean", "std", "best_so_far", "n_invalid")
+# Outputs of a generation that are per-(S, R) arrays, not metrics: a co-evolution
+# run's best genome of each population and generation (kept in generation_best.npz).
+RECORD_PREFIX = "record:"
 _INIT_STREAM, _GENERATION_STREAM = 0, 1
 _CACHE: collections.OrderedDict = collections.OrderedDict()
 _CACHE_SIZE = 8
@@ -100,36 +105,37 @@ def build_init(task: Any, strategy: Any, mesh: Mesh) -> Callable:
 def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys, g):
     """One generation for all (S, R): ask, sharded evaluation, tell, metrics.
 
-    The evaluation batch (S, R, P) is split over the mesh along ``shard_axis``.
+    The evaluation batch (S, R, P) (teams: (S, R, P / K); co-evolution: (S, R, 2 P n)
+    matches) is split over the mesh along ``shard_axis``.
     """
+    if is_coevolution(task):
+        return _coevolution_generation(
+            task, strategy, mesh, shard_axis, states, task_params, seed_keys, g
+        )
     replicated = NamedSharding(mesh, PartitionSpec())
     gen_keys = jax.vmap(lambda k: generation_key(k, g))(seed_keys)
     ask_keys, eval_keys = jax.vmap(lambda k: tuple(jax.random.split(k)))(gen_keys)
     genomes, states = jax.vmap(jax.vmap(strategy.ask), (None, 0))(ask_keys, states)
     genomes = jax.lax.with_sharding_constraint(genomes, replicated)
     pop = genomes.shape[2]
-    ind_keys = jax.vmap(lambda k: jax.random.split(k, pop))(eval_keys)
     sharded = NamedSharding(mesh, PartitionSpec(*[None] * shard_axis, POP_AXIS))
     if hasattr(task, "at_generation"):  # e.g. an organism undocking mid-run
         task_params = jax.vmap(task.at_generation, (0, None))(task_params, g)
+    team = None
+    if is_heterogeneous_team(task):
+        results, team = _team_results(
+            task, strategy, sharded, replicated, eval_keys, genomes, task_params
+        )
+    else:
+        ind_keys = jax.vmap(lambda k: jax.random.split(k, pop))(eval_keys)
 
-    def evaluate(key, genome, params):
-        result = task.evaluate(key, genome, params)
-        unread = {  # what no strategy reads is not gathered
-            name: None
-            for name, read in (
-                ("module_fitness", strategy.accepts_module_fitness),
-                ("descriptor", strategy.accepts_descriptors),
-                ("objectives", strategy.accepts_objectives),
-            )
-            if not read
-        }
-        return result._replace(**unread)
+        def evaluate(key, genome, params):
+            return _drop_unread(strategy, task.evaluate(key, genome, params))
 
-    results = jax.vmap(
-        jax.vmap(jax.vmap(evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
-    )(ind_keys, jax.lax.with_sharding_constraint(genomes, sharded), task_params)
-    results = _gather(results, replicated)
+        results = jax.vmap(
+            jax.vmap(jax.vmap(evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
+        )(ind_keys, jax.lax.with_sharding_constraint(genomes, sharded), task_params)
+        results = _gather(results, replicated)
     fitness = results.fitness.astype(jnp.float32)
     credit = fitness
     if results.module_fitness is not None:  # (S, R, P, M): one value per module
@@ -142,12 +148,212 @@ def _generation(task, strategy, mesh, shard_axis, states, task_params, seed_keys
             credit,
             WORST_FITNESS,
         )
+    if team is not None:
+        fitness, credit, team_columns = _team_credit(task, team, fitness)
     states, strategy_metrics = jax.vmap(jax.vmap(strategy.tell))(
         states, genomes, credit
     )
     states = jax.lax.with_sharding_constraint(states, replicated)
     metrics = _metrics(fitness, states, strategy_metrics, results)
+    if team is not None:
+        metrics.update(team_columns)
     return states, metrics
+
+
+def _drop_unread(strategy, result):
+    """The result without the optional fields no strategy reads (never gathered)."""
+    unread = {
+        name: None
+        for name, read in (
+            ("module_fitness", strategy.accepts_module_fitness),
+            ("descriptor", strategy.accepts_descriptors),
+            ("objectives", strategy.accepts_objectives),
+        )
+        if not read
+    }
+    return result._replace(team_fitness=None, **unread)
+
+
+def _team_results(task, strategy, sharded, replicated, eval_keys, genomes, params):
+    """Evaluate the population (S, R, P, D) as teams of K: per-individual results
+    (S, R, P) and what the credit needs (members, team fitness).
+
+    Teams are individuals ``[jK, (j + 1)K)``, or with ``task.regroup`` a random
+    permutation drawn from each replication's evaluation key.
+    """
+    pop, k = genomes.shape[2], task.team_size
+    n_teams = pop // k
+
+    def group(key):
+        k_group, k_eval = jax.random.split(key)
+        order = jnp.arange(pop, dtype=jnp.int32)
+        if task.regroup:
+            order = jax.random.permutation(k_group, pop).astype(jnp.int32)
+        return order.reshape(n_teams, k), jax.random.split(k_eval, n_teams)
+
+    members, team_keys = jax.vmap(group)(eval_keys)  # (R, T, K), (R, T)
+    team_genomes = jax.vmap(jax.vmap(lambda gs, m: gs[m]), (0, None))(
+        genomes, members
+    )  # (S, R, T, K, D)
+
+    def evaluate(key, team_genome, p):
+        result = task.evaluate_team(key, team_genome, p)
+        return result._replace(team_fitness=team_fitness(result))
+
+    results = jax.vmap(
+        jax.vmap(jax.vmap(evaluate, (0, 0, None)), (0, 0, None)), (None, 0, 0)
+    )(team_keys, jax.lax.with_sharding_constraint(team_genomes, sharded), params)
+    results = _gather(results, replicated)
+    whole = results.team_fitness.astype(jnp.float32)  # (S, R, T)
+    results = _drop_unread(strategy, results)._replace(module_fitness=None)
+
+    def scatter(x):  # (S, R, T, K, ...) in team order -> (S, R, P, ...)
+        def one(values, m):
+            flat = values.reshape(pop, *values.shape[2:])
+            return jnp.zeros_like(flat).at[m.reshape(-1)].set(flat)
+
+        return jax.vmap(jax.vmap(one), (0, None))(x, members)
+
+    results = jax.tree_util.tree_map(scatter, results)
+    return results, (members, whole)
+
+
+def _team_credit(task, team, fitness):
+    """(fitness, credit, team metrics) of every individual from its team.
+
+    ``fitness`` (S, R, P) is each member's own fitness (-inf for a genome with a
+    non-finite gene). A team with an invalid member has an invalid team fitness.
+    """
+    members, whole = team
+    own = jax.vmap(jax.vmap(lambda f, m: f[m]), (0, None))(fitness, members)
+    whole = jnp.where(jnp.all(jnp.isfinite(own), axis=-1), whole, WORST_FITNESS)
+    clean = clean_fitness(whole)
+    valid = jnp.isfinite(whole)
+    mean, _ = valid_mean_std(clean, valid)
+    columns = {
+        "team_best": jnp.max(clean, axis=-1).astype(jnp.float32),
+        "team_mean": jnp.where(jnp.any(valid, axis=-1), mean, jnp.nan).astype(
+            jnp.float32
+        ),
+    }
+    if task.credit == "individual":
+        return fitness, fitness, columns
+    pop = fitness.shape[-1]
+
+    def spread(values, m):  # (T,) team values -> (P,) per member
+        per_member = jnp.broadcast_to(values[:, None], m.shape)
+        return jnp.zeros((pop,), values.dtype).at[m].set(per_member)
+
+    credited = jax.vmap(jax.vmap(spread), (0, None))(whole, members)
+    return credited, credited, columns
+
+
+def _coevolution_generation(
+    task, pair, mesh, shard_axis, states, task_params, seed_keys, g
+):
+    """One generation of two co-evolving populations for all (S, R).
+
+    Each of the P individuals of both populations meets ``task.n_opponents``
+    opponents of the other (``_opponents``); the 2 P n matches form one evaluation
+    batch sharded along ``shard_axis``; both strategies are told in one step.
+    """
+    replicated = NamedSharding(mesh, PartitionSpec())
+    gen_keys = jax.vmap(lambda k: generation_key(k, g))(seed_keys)
+    ask_keys, eval_keys = jax.vmap(lambda k: tuple(jax.random.split(k)))(gen_keys)
+    (genomes_a, genomes_b), states = jax.vmap(jax.vmap(pair.ask), (None, 0))(
+        ask_keys, states
+    )
+    genomes_a, genomes_b = jax.lax.with_sharding_constraint(
+        (genomes_a, genomes_b), replicated
+    )
+    pop, n = genomes_a.shape[2], task.n_opponents
+    half = pop * n
+    sharded = NamedSharding(mesh, PartitionSpec(*[None] * shard_axis, POP_AXIS))
+    if hasattr(task, "at_generation"):
+        task_params = jax.vmap(task.at_generation, (0, None))(task_params, g)
+    draw_keys, match_keys = jax.vmap(lambda k: tuple(jax.random.split(k)))(eval_keys)
+    match_keys = jax.vmap(lambda k: jax.random.split(k, 2 * half))(match_keys)
+
+    def draw(key, state, ga, gb):
+        k_a, k_b = jax.random.split(key)
+        for_a = _opponents(k_a, gb, state.hall_b, state.count_b, n, task.opponents)
+        for_b = _opponents(k_b, ga, state.hall_a, state.count_a, n, task.opponents)
+        left = jnp.concatenate([jnp.repeat(ga, n, axis=0), for_b.reshape(half, -1)])
+        right = jnp.concatenate([for_a.reshape(half, -1), jnp.repeat(gb, n, axis=0)])
+        return left, right
+
+    left, right = jax.vmap(jax.vmap(draw), (None, 0, 0, 0))(
+        draw_keys, states, genomes_a, genomes_b
+    )  # (S, R, 2 P n, D_a), (S, R, 2 P n, D_b)
+
+    def evaluate(key, ga, gb, params):
+        a, b = task.evaluate_match(key, ga, gb, params)
+        return _drop_unread(pair.a, a), _drop_unread(pair.b, b)
+
+    results = jax.vmap(
+        jax.vmap(jax.vmap(evaluate, (0, 0, 0, None)), (0, 0, 0, None)),
+        (None, 0, 0, 0),
+    )(
+        match_keys,
+        jax.lax.with_sharding_constraint(left, sharded),
+        jax.lax.with_sharding_constraint(right, sharded),
+        task_params,
+    )
+    result_a, result_b = _gather(results, replicated)
+
+    def per_individual(x, part):  # (S, R, 2 P n) -> mean over n matches (S, R, P)
+        x = x[..., :half] if part == 0 else x[..., half:]
+        return jnp.mean(x.reshape(*x.shape[:2], pop, n).astype(jnp.float32), axis=-1)
+
+    mean_a = jax.tree_util.tree_map(lambda x: per_individual(x, 0), result_a)
+    mean_b = jax.tree_util.tree_map(lambda x: per_individual(x, 1), result_b)
+    fitness_a = _screen_genomes(mean_a.fitness, genomes_a)
+    fitness_b = _screen_genomes(mean_b.fitness, genomes_b)
+    states, (metrics_a, metrics_b) = jax.vmap(jax.vmap(pair.tell))(
+        states, genomes_a, fitness_a, genomes_b, fitness_b
+    )
+    states = jax.lax.with_sharding_constraint(states, replicated)
+    metrics = _metrics(fitness_a, states.a, metrics_a, mean_a)
+    second = _metrics(fitness_b, states.b, metrics_b, mean_b)
+    metrics.update({f"{task.populations[1]}_{k}": v for k, v in second.items()})
+    for name, fitness, genomes in zip(
+        task.populations, (fitness_a, fitness_b), (genomes_a, genomes_b), strict=True
+    ):
+        best = jnp.argmax(clean_fitness(fitness), axis=-1)
+        metrics[RECORD_PREFIX + name] = jnp.take_along_axis(
+            genomes, best[..., None, None], axis=2
+        )[:, :, 0]
+    return states, metrics
+
+
+def _screen_genomes(fitness, genomes):
+    """float32 fitness, -inf where the genome holds a non-finite gene."""
+    fitness = fitness.astype(jnp.float32)
+    if jnp.issubdtype(genomes.dtype, jnp.inexact):
+        fitness = jnp.where(jnp.all(jnp.isfinite(genomes), axis=-1), fitness, -jnp.inf)
+    return fitness
+
+
+def _opponents(key, current, hall, count, n, mode):
+    """(P, n, D) opponents for each of P individuals from the other population.
+
+    Args:
+        current: (P, D) the other population's current generation.
+        hall, count: its hall of fame (H, D) and the entries ever written.
+        mode: ``"current"``, ``"hall_of_fame"`` or ``"both"``
+            (``jaxevo.tasks.coevolution``); the hall is used once it holds a row.
+    """
+    pop = current.shape[0]
+    k_current, k_hall = jax.random.split(key)
+    pick = jax.random.randint(k_current, (pop, n), 0, pop)
+    filled = jnp.minimum(count, hall.shape[0])
+    from_hall = jax.random.randint(k_hall, (pop, n), 0, jnp.maximum(filled, 1))
+    if mode == "current":
+        return current[pick]
+    use_hall = jnp.broadcast_to(filled > 0, (pop, n))
+    if mode == "both":
+        use_hall = use_hall & (jnp.arange(n) >= n // 2)[None, :]
+    return jnp.where(use_hall[..., None], hall[from_hall], current[pick])
 
 
 def _gather(results, replicated):
@@ -252,12 +458,46 @@ def build_chunk(
 
 
 def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None:
-    """Raise ValueError (one line) unless ``task.evaluate`` returns scalar results."""
-    genome = jax.ShapeDtypeStruct((genome_size,), dtype)
+    """Raise ValueError (one line) unless the task's evaluation returns scalar results
+    (a heterogeneous team task: (team_size,) per member; a co-evolution task: two
+    scalar results per match)."""
     one = jax.tree_util.tree_map(
         lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), params
     )
-    out = jax.eval_shape(task.evaluate, jax.random.key(0), genome, one)
+    key = jax.random.key(0)
+    if is_coevolution(task):
+        size_a, size_b = task.genome_sizes
+        outs = jax.eval_shape(
+            task.evaluate_match,
+            key,
+            jax.ShapeDtypeStruct((size_a,), dtype),
+            jax.ShapeDtypeStruct((size_b,), dtype),
+            one,
+        )
+        if not (isinstance(outs, tuple) and len(outs) == 2):
+            raise ValueError(
+                f"task {task.name!r}: evaluate_match must return two EvalResults "
+                "(first population's, second's)"
+            )
+        for out, name in zip(outs, task.populations, strict=True):
+            _check_result(task, out, (), f"evaluate_match ({name})")
+        return
+    if is_heterogeneous_team(task):
+        genomes = jax.ShapeDtypeStruct((task.team_size, genome_size), dtype)
+        out = jax.eval_shape(task.evaluate_team, key, genomes, one)
+        _check_result(task, out, (task.team_size,), "evaluate_team")
+        if out.team_fitness is not None and out.team_fitness.shape != ():
+            raise ValueError(
+                f"task {task.name!r}: evaluate_team must return a scalar team_fitness,"
+                f" got shape {out.team_fitness.shape}"
+            )
+        return
+    genome = jax.ShapeDtypeStruct((genome_size,), dtype)
+    out = jax.eval_shape(task.evaluate, key, genome, one)
+    _check_result(task, out, (), "evaluate")
+
+
+def _check_result(task: Any, out: Any, shape: tuple, where: str) -> None:
     for name in out.terms:
         if not (isinstance(name, str) and name.isidentifier()):
             raise ValueError(
@@ -266,14 +506,15 @@ def check_evaluate(task: Any, genome_size: int, dtype: Any, params: Any) -> None
             )
     shapes = {"fitness": out.fitness, "network_size": out.network_size}
     shapes.update({f"terms[{k!r}]": v for k, v in out.terms.items()})
+    what = "a scalar" if shape == () else f"shape {shape}"
     for name, value in shapes.items():
-        if value.shape != ():
+        if value.shape != shape:
             raise ValueError(
-                f"task {task.name!r}: evaluate must return a scalar {name}, "
+                f"task {task.name!r}: {where} must return {what} {name}, "
                 f"got shape {value.shape}"
             )
     modules = out.module_fitness
-    if modules is not None and len(modules.shape) != 1:
+    if modules is not None and len(modules.shape) != 1 + len(shape):
         raise ValueError(
             f"task {task.name!r}: module_fitness must have shape (n_modules,), got "
             f"{modules.shape}"

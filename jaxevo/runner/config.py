@@ -20,6 +20,8 @@ from jaxevo import tasks as task_registry
 from jaxevo.checkpoint import format_message
 from jaxevo.runner import params as P
 from jaxevo.tasks import Task
+from jaxevo.tasks.coevolution import is_coevolution
+from jaxevo.tasks.teams import check_team_pop, is_heterogeneous_team
 from jaxevo.types import PyTree
 
 CONFIG_FORMAT = 1  # run-directory format written here (config.json "format")
@@ -271,16 +273,34 @@ class Plan:
 
     @property
     def shard_axis(self) -> int:
-        """Evaluation batch axis split over the devices: 0 sweep points, 1 seeds, 2 pop."""
+        """Evaluation batch axis split over the devices: 0 sweep points, 1 seeds, 2 pop
+        (of a heterogeneous team task: its teams)."""
         from jaxevo.runner import sharding
 
+        per = team_members(self.task)
         return sharding.shard_axis(
-            self.n_devices, self.config.pop_size, self.n_seeds, self.n_points
+            self.n_devices, self.config.pop_size // per, self.n_seeds, self.n_points
         )
 
 
+def team_members(task: Task) -> int:
+    """Individuals per evaluation: K for a heterogeneous team task, else 1."""
+    return task.team_size if is_heterogeneous_team(task) else 1
+
+
 def make_strategy(config: RunConfig, task: Task) -> Any:
-    """Build the strategy for a task's genome (ValueError for unknown names/options)."""
+    """Build the strategy for a task's genome (ValueError for unknown names/options);
+    for a co-evolution task, a ``Pair`` of that strategy for each population."""
+    if is_coevolution(task):
+        from jaxevo.strategies.coevolution import Pair
+
+        size_a, size_b = task.genome_sizes
+        a, b = (_make_one(config, task, size) for size in (size_a, size_b))
+        return Pair(a, b, tuple(task.populations), task.hall_of_fame)
+    return _make_one(config, task, task.genome_size)
+
+
+def _make_one(config: RunConfig, task: Task, genome_size: int) -> Any:
     from jaxevo import strategies
 
     options = dict(config.strategy_options)
@@ -295,7 +315,7 @@ def make_strategy(config: RunConfig, task: Task) -> Any:
     strategy = strategies.make(
         config.strategy,
         pop_size=config.pop_size,
-        genome_size=task.genome_size,
+        genome_size=genome_size,
         **options,
     )
     if strategy.genome_kind != task.genome_kind:
@@ -354,6 +374,8 @@ def resolve(config: RunConfig, task: Task | None = None) -> Plan:
     task_registry.check_task(task)
     if config.quick:
         task = task.quick_task()
+    if is_heterogeneous_team(task):
+        check_team_pop(task, config.pop_size)
     strategy = make_strategy(config, task)
     keys = list(config.sweep)
     for key in keys:
@@ -366,7 +388,11 @@ def resolve(config: RunConfig, task: Task | None = None) -> Plan:
     points = P.sweep_points(config.sweep)
     per_point = [params_for_point(task, strategy, config, pt) for pt in points]
     n_devices = sharding.check_devices(
-        config.devices, config.pop_size, len(config.seeds), len(points)
+        config.devices,
+        config.pop_size,
+        len(config.seeds),
+        len(points),
+        per_evaluation=team_members(task),
     )
     return Plan(
         config=config,

@@ -28,6 +28,7 @@ import jaxevo
 from jaxevo import checkpoint
 from jaxevo.runner import compiled, distributed, rundir, sharding
 from jaxevo.runner.config import Plan, RunConfig, make_config, resolve
+from jaxevo.strategies.coevolution import Pair
 from jaxevo.tasks import Task
 from jaxevo.types import PyTree
 
@@ -69,6 +70,8 @@ class RunResult:
         states: final strategy states (S, R, ...).
         run_dir: the run directory, or None.
         wall_s: wall seconds of this call.
+        generation_best: co-evolution runs: population name -> (G, S, R, D) every
+            generation's best individual (as in generation_best.npz); else empty.
     """
 
     config: RunConfig
@@ -79,6 +82,7 @@ class RunResult:
     states: PyTree
     run_dir: Path | None
     wall_s: float
+    generation_best: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 def fingerprint(config: RunConfig) -> str:
@@ -239,8 +243,10 @@ def _on_device(plan: Plan, fn: Callable, *args: Any) -> Any:
 
 
 def _strategy_accepts(strategy: Any, pop_size: int) -> bool:
+    parts = (strategy.a, strategy.b) if isinstance(strategy, Pair) else (strategy,)
     try:
-        dataclasses.replace(strategy, pop_size=pop_size)
+        for part in parts:
+            dataclasses.replace(part, pop_size=pop_size)
     except ValueError:
         return False
     return True
@@ -275,10 +281,13 @@ def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]
             f"{ckpt.path} is corrupt (bad generation / elapsed_s metadata)"
         )
     for name, values in ckpt.arrays.items():
-        if values.shape != (generation, plan.n_points, plan.n_seeds):
+        expected = (generation, plan.n_points, plan.n_seeds)
+        if values.shape[: len(expected)] != expected or (
+            values.ndim != len(expected) + name.startswith(compiled.RECORD_PREFIX)
+        ):
             raise checkpoint.CheckpointError(
                 f"{ckpt.path} is corrupt (metrics {name!r} have shape {values.shape}, "
-                f"expected {(generation, plan.n_points, plan.n_seeds)})"
+                f"expected {expected})"
             )
     return generation, ckpt.state, ckpt.arrays, float(elapsed)
 
@@ -305,14 +314,18 @@ def _loop(
     run_chunk = compiled.build_chunk(
         plan.task, plan.strategy, mesh, config.chunk, plan.shard_axis
     )
-    names = _metric_names(plan, states, task_params, seeds, run_chunk)
-    if history and set(history) != set(names):
+    names, record_names = _metric_names(plan, states, task_params, seeds, run_chunk)
+    if history and set(history) != {*names, *record_names}:
         raise checkpoint.CheckpointError(
-            f"checkpoint metrics {sorted(history)} differ from the run's {names}"
+            f"checkpoint metrics {sorted(history)} differ from the run's "
+            f"{sorted([*names, *record_names])}"
         )
-    history = MetricsHistory(names, plan.n_points, plan.n_seeds, history)
+    history = MetricsHistory(
+        [*names, *record_names], plan.n_points, plan.n_seeds, history
+    )
     if run_dir is not None:
         rundir.rewrite_metrics(run_dir / rundir.METRICS, names, history.arrays())
+        _write_generation_best(run_dir, plan, history, record_names)
     bar = _progress_bar(progress, config.generations, generation, config.task)
     chunks_done = 0
     try:
@@ -330,6 +343,7 @@ def _loop(
             history.append(chunk_metrics)
             elapsed = elapsed_before + time.perf_counter() - t_start
             if run_dir is not None:
+                _write_generation_best(run_dir, plan, history, record_names)
                 rundir.append_metrics(
                     run_dir / rundir.METRICS,
                     rundir.format_rows(chunk_metrics, names, first),
@@ -338,21 +352,27 @@ def _loop(
                 if final or chunks_done % checkpoint_every == 0:
                     _save(run_dir, plan, states, history, generation, elapsed)
             _update_bar(bar, n, chunk_metrics)
+            shown = {k: v for k, v in chunk_metrics.items() if k in names}
             info = ChunkInfo(
-                generation, config.generations, chunk_metrics, states, run_dir, elapsed
+                generation, config.generations, shown, states, run_dir, elapsed
             )
             for callback in callbacks:
                 callback(info)
     finally:
         if bar is not None:
             bar.close()
-    metrics = {name: values.copy() for name, values in history.arrays().items()}
+    arrays = history.arrays()
+    metrics = {name: arrays[name].copy() for name in names}
+    generation_best = {
+        name[len(compiled.RECORD_PREFIX) :]: arrays[name].copy()
+        for name in record_names
+    }
     best_genomes, best_fitness = _best(states)
     wall = time.perf_counter() - t_start
     if run_dir is not None:
         summary = make_summary(plan, metrics, best_fitness, elapsed_before + wall)
         rundir.write_json(run_dir / rundir.SUMMARY, summary)
-        _plot(run_dir, plan, metrics)
+        _plot(run_dir, plan, metrics, generation_best)
     return RunResult(
         config=config,
         points=plan.points,
@@ -362,18 +382,35 @@ def _loop(
         states=states,
         run_dir=run_dir,
         wall_s=wall,
+        generation_best=generation_best,
     )
 
 
-def _metric_names(plan, states, task_params, seeds, run_chunk) -> list[str]:
+def _write_generation_best(run_dir, plan, history, record_names) -> None:
+    """generation_best.npz of a co-evolution run (every generation's best genomes)."""
+    if not record_names or history.length == 0:
+        return
+    arrays = history.arrays()
+    rundir.write_generation_best(
+        run_dir / rundir.GENERATION_BEST,
+        {n[len(compiled.RECORD_PREFIX) :]: arrays[n] for n in record_names},
+        plan.seeds,
+    )
+
+
+def _metric_names(
+    plan, states, task_params, seeds, run_chunk
+) -> tuple[list[str], list[str]]:
+    """(metrics.csv columns, per-generation record names) of the compiled chunk."""
     shapes = jax.eval_shape(
         run_chunk, states, task_params, seeds, np.int32(0), np.int32(1)
     )
     found = list(shapes[1])
+    records = sorted(n for n in found if n.startswith(compiled.RECORD_PREFIX))
     order = [*compiled.STANDARD_METRICS, "network_size"]
     terms = sorted(n for n in found if n.startswith("term_"))
-    extra = sorted(n for n in found if n.startswith("strategy_"))
-    return order + terms + extra
+    extra = sorted(set(found) - {*order, *terms, *records})
+    return order + terms + extra, records
 
 
 class MetricsHistory:
@@ -393,7 +430,7 @@ class MetricsHistory:
         initial: Mapping[str, np.ndarray] | None = None,
     ):
         self.names = list(names)
-        self.shape = (n_points, n_seeds)
+        self.shape = (n_points, n_seeds)  # leading axes; a record adds its own
         self.length = 0
         self._buffers: dict[str, np.ndarray] = {}
         if initial:
@@ -408,7 +445,7 @@ class MetricsHistory:
             buffer = self._buffers.get(name)
             if buffer is None or len(buffer) < needed:
                 grown = np.zeros(
-                    (max(needed, 2 * self.length, 16), *self.shape), values.dtype
+                    (max(needed, 2 * self.length, 16), *values.shape[1:]), values.dtype
                 )
                 if buffer is not None:
                     grown[: self.length] = buffer[: self.length]
@@ -519,7 +556,12 @@ def make_summary(
     }
 
 
-def _plot(run_dir: Path, plan: Plan, metrics: Mapping[str, np.ndarray]) -> None:
+def _plot(
+    run_dir: Path,
+    plan: Plan,
+    metrics: Mapping[str, np.ndarray],
+    generation_best: Mapping[str, np.ndarray],
+) -> None:
     from jaxevo.plot.curves import plot_fitness
 
     (run_dir / rundir.PLOTS).mkdir(exist_ok=True)
@@ -530,3 +572,7 @@ def _plot(run_dir: Path, plan: Plan, metrics: Mapping[str, np.ndarray]) -> None:
     plot_fitness(
         metrics, run_dir / rundir.PLOTS / "fitness.png", labels, plan.config.task
     )
+    if generation_best:
+        from jaxevo.analysis.coevolution import tournament_files
+
+        tournament_files(run_dir, plan, generation_best)

@@ -140,7 +140,31 @@ def table(run_dir: str | Path) -> str:
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     for row in [header, *rows]:
         lines.append("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))
+    lines += _coevolution_lines(path, names, last)
     return "\n".join(lines)
+
+
+def _coevolution_lines(path: Path, names, last) -> list[str]:
+    """A co-evolution run's second population and its tournament plots."""
+    from jaxevo.analysis.coevolution import PLOT_FILES
+
+    if not (path / rundir.GENERATION_BEST).is_file():
+        return []
+    seconds = [n[: -len("_best_so_far")] for n in names if n.endswith("_best_so_far")]
+    lines = []
+    for name in seconds:
+        best = last[f"{name}_best_so_far"].astype(np.float64)
+        lines.append(
+            f"{name} (second population): best-so-far mean {_num(np.nanmean(best))}, "
+            f"max {_num(np.nanmax(best))} (the first table is the first population)"
+        )
+    plots = [path / rundir.PLOTS / f for f in PLOT_FILES]
+    found = [str(p) for p in plots if p.is_file()]
+    if found:
+        lines.append("co-evolution plots: " + ", ".join(found))
+    else:
+        lines.append("co-evolution plots: not written yet (the run is unfinished)")
+    return lines
 
 
 def _num(x: Any) -> str:

@@ -5,6 +5,8 @@ Layout::
     DIR/config.json          resolved RunConfig + format + jaxevo version
     DIR/metrics.csv          one row per (generation, sweep point, replication)
     DIR/best_genomes.npz     genomes (S, R, D), fitness (S, R), seeds (R,)
+    DIR/generation_best.npz  co-evolution runs: every generation's best genome of
+                             each population, <name> (G, S, R, D_name), seeds (R,)
     DIR/checkpoints/         latest.msgpack, previous.msgpack (jaxevo.checkpoint)
     DIR/plots/fitness.png    curves across replications, per sweep point
     DIR/summary.json         final numbers per sweep point
@@ -34,6 +36,7 @@ CONFIG = "config.json"
 METRICS = "metrics.csv"
 BEST = "best_genomes.npz"
 SUMMARY = "summary.json"
+GENERATION_BEST = "generation_best.npz"
 CHECKPOINTS = "checkpoints"
 PLOTS = "plots"
 LOCK = ".lock"
@@ -134,7 +137,7 @@ def columns(metric_names: Sequence[str]) -> list[str]:
 
 
 def _cell(name: str, value: Any) -> str:
-    if name in INT_COLUMNS:
+    if name in INT_COLUMNS or name.endswith("_n_invalid"):
         return str(int(value))
     return str(np.float32(value))
 
@@ -237,3 +240,28 @@ def read_best(path: str | Path) -> dict[str, np.ndarray]:
     except Exception as err:
         raise ValueError(f"{path} is corrupt ({type(err).__name__}: {err})") from err
     return out
+
+
+def write_generation_best(
+    path: Path, genomes: Mapping[str, np.ndarray], seeds: np.ndarray
+) -> None:
+    """generation_best.npz: population name -> (G, S, R, D) genomes, and seeds (R,)."""
+    if "seeds" in genomes:
+        raise ValueError("a population must not be named 'seeds'")
+    buffer = io.BytesIO()
+    np.savez(buffer, seeds=seeds, **{k: np.asarray(v) for k, v in genomes.items()})
+    write_atomic(path, buffer.getvalue())
+
+
+def read_generation_best(path: str | Path) -> dict[str, np.ndarray]:
+    """Load generation_best.npz (no pickle): name -> array; ValueError if bad."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise ValueError(
+            f"{path} is missing: only co-evolution runs with a finished chunk have it"
+        ) from None
+    except Exception as err:
+        raise ValueError(f"{path} is corrupt ({type(err).__name__}: {err})") from err

@@ -130,6 +130,7 @@ def plan_devices(
     n_processes: int,
     n_seeds: int = 1,
     n_points: int = 1,
+    per_evaluation: int = 1,
 ) -> int:
     """How many devices shard the evaluation; ValueError (one line).
 
@@ -137,6 +138,8 @@ def plan_devices(
         requested: ``RunConfig.devices`` (None = every device of every process).
         pop_size, n_seeds, n_points: the evaluation batch (P, R, S); one of them must
             be divisible by the device count (see ``shard_axis``).
+        per_evaluation: individuals evaluated together (a team's K): the batch's
+            population axis holds ``pop_size / per_evaluation`` evaluations.
         n_global, n_local, n_processes: ``jax.device_count()``,
             ``jax.local_device_count()``, ``jax.process_count()``.
     Returns:
@@ -155,26 +158,35 @@ def plan_devices(
             f"and at most their {n_global} devices; use --devices "
             f"{', '.join(str(c) for c in counts)} or leave it unset"
         )
-    if shard_axis(n_devices, pop_size, n_seeds, n_points) is None:
-        lower = pop_size - pop_size % n_devices
+    batch = pop_size // per_evaluation
+    if shard_axis(n_devices, batch, n_seeds, n_points) is None:
+        unit = n_devices * per_evaluation
+        lower = pop_size - pop_size % unit
         step = n_processes  # a mesh takes the same number from every process
         fits = [
             d
             for d in range(step, n_devices, step)
-            if shard_axis(d, pop_size, n_seeds, n_points) is not None
+            if shard_axis(d, batch, n_seeds, n_points) is not None
         ]
         fewer = f" or --devices {max(fits)}" if fits else ""
+        what = f"pop {pop_size}"
+        if per_evaluation > 1:
+            what = f"pop {pop_size} ({batch} teams of {per_evaluation})"
         raise ValueError(
-            f"pop {pop_size} is not divisible by the {n_devices} devices it is "
+            f"{what} is not divisible by the {n_devices} devices it is "
             f"sharded over, nor are the {n_seeds} seeds or {n_points} sweep points; "
-            f"use a multiple of {n_devices} (e.g. --pop {max(lower, n_devices)} or "
-            f"{lower + n_devices}, or --seeds {n_devices}){fewer}"
+            f"use a multiple of {unit} (e.g. --pop {max(lower, unit)} or "
+            f"{lower + unit}, or --seeds {n_devices}){fewer}"
         )
     return n_devices
 
 
 def check_devices(
-    requested: int | None, pop_size: int, n_seeds: int = 1, n_points: int = 1
+    requested: int | None,
+    pop_size: int,
+    n_seeds: int = 1,
+    n_points: int = 1,
+    per_evaluation: int = 1,
 ) -> int:
     """``plan_devices`` for this process's JAX runtime (see there)."""
     return plan_devices(
@@ -185,6 +197,7 @@ def check_devices(
         n_processes=jax.process_count(),
         n_seeds=n_seeds,
         n_points=n_points,
+        per_evaluation=per_evaluation,
     )
 
 

@@ -12,18 +12,26 @@ from jaxevo.tasks.base import (
     check_int_fields,
     check_task,
 )
+from jaxevo.tasks.coevolution import CoevolutionTask, is_coevolution
 from jaxevo.tasks.registry import get, load_task_file, names, register, resolve, tasks
+from jaxevo.tasks.teams import TeamTask, clone, is_heterogeneous_team, team_fitness
 
 __all__ = [
+    "CoevolutionTask",
     "EvalResult",
     "Task",
+    "TeamTask",
     "check_choice_fields",
     "check_int_fields",
     "check_task",
+    "clone",
     "get",
+    "is_coevolution",
+    "is_heterogeneous_team",
     "load_task_file",
     "names",
     "register",
     "resolve",
     "tasks",
+    "team_fitness",
 ]

@@ -64,6 +64,9 @@ class EvalResult(NamedTuple):
         objectives: optional (n_objectives,) separate objectives, each maximised, read
             by multi-objective strategies (NSGA-II); ``fitness`` stays the scalar
             logged as ``best`` / ``mean``.
+        team_fitness: optional scalar, the team's fitness returned by a team task's
+            ``evaluate_team`` beside its per-member ``fitness`` (K,)
+            (``jaxevo.tasks.teams``); None: the mean of the members' fitness.
     """
 
     fitness: jax.Array
@@ -72,6 +75,7 @@ class EvalResult(NamedTuple):
     module_fitness: jax.Array | None = None
     descriptor: jax.Array | None = None
     objectives: jax.Array | None = None
+    team_fitness: jax.Array | None = None
 
 
 class Task:
