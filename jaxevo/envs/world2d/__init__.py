@@ -6,7 +6,8 @@ IR proximity (analytic rays or a Miglino et al. 1995-style lookup table), ambien
 light, floor and linear-camera sensors with noise; exact differential-drive kinematics
 with tunnelling-free collisions. See ``world`` for the reset / step contract,
 ``params`` for the pytrees, ``sensors`` and ``motion`` for the models, ``arenas`` for
-the paper arenas.
+the paper arenas, ``swarm`` for several robots per arena (``Swarm``: K robots
+stepped together, seeing and bumping each other, LEDs and a short-range channel).
 
 Example::
 
@@ -52,6 +53,16 @@ from jaxevo.envs.world2d.sensors import (
     light_to_raw,
     make_ir_table,
 )
+from jaxevo.envs.world2d.swarm import (
+    Swarm,
+    SwarmConfig,
+    SwarmInfo,
+    SwarmObs,
+    SwarmParams,
+    SwarmState,
+    check_poses,
+    swarm_params,
+)
 from jaxevo.envs.world2d.world import (
     World,
     advance,
@@ -75,12 +86,19 @@ __all__ = [
     "Robot",
     "SensorParams",
     "StepInfo",
+    "Swarm",
+    "SwarmConfig",
+    "SwarmInfo",
+    "SwarmObs",
+    "SwarmParams",
+    "SwarmState",
     "World",
     "WorldConfig",
     "WorldParams",
     "WorldState",
     "advance",
     "box_walls",
+    "check_poses",
     "ens3_arena",
     "epuck",
     "foraging_arena",
@@ -105,4 +123,5 @@ __all__ = [
     "sensor_rays",
     "stack_arenas",
     "step",
+    "swarm_params",
 ]

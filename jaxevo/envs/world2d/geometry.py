@@ -99,7 +99,7 @@ def _ray_circle(ox, oy, ux, uy, circle, on):
     return jnp.where((disc >= 0.0) & (t >= 0.0) & on, t, INF)
 
 
-def cast_rays(ox, oy, ux, uy, arena, unroll_max: int = UNROLL_MAX):
+def cast_rays(ox, oy, ux, uy, arena, unroll_max: int = UNROLL_MAX, bodies=None):
     """Ray cast against every wall and cylinder: (t (R,), shade (R,)), t inf if none.
 
     Up to ``unroll_max`` elements the cast is unrolled over them: every operation is
@@ -108,12 +108,30 @@ def cast_rays(ox, oy, ux, uy, arena, unroll_max: int = UNROLL_MAX):
     with its short reductions, when the arena is shared by the population). Larger
     arenas, or ``unroll_max=0``, use the (R, elements) layout, which is faster when
     every robot has its own arena (a vmap over arenas: 2.5x on CPU).
+
+    ``bodies``: optional moving circles ``(circles (M, 3), shade (M,), mask (M,))``,
+    the other robots of a swarm, cast in the (R, M) layout and merged into the same
+    packed minimum. ``None`` (the single-robot world) traces the same operations as
+    before bodies existed.
     """
+    packed = _cast_packed(ox, oy, ux, uy, arena, unroll_max)
+    if bodies is not None:
+        circles, body_shade, body_mask = bodies
+        tb = ray_circles(ox, oy, ux, uy, circles, body_mask)
+        packed = jnp.minimum(packed, jnp.min(_pack(tb, body_shade[None, :]), axis=-1))
+    return _unpack(packed)
+
+
+def _cast_packed(ox, oy, ux, uy, arena, unroll_max: int):
+    """The packed (distance, shade) minimum over the arena's walls and cylinders."""
     n_walls, n_cyl = arena.walls.shape[-2], arena.cylinders.shape[-2]
     if n_walls + n_cyl > unroll_max:
         tw = ray_walls(ox, oy, ux, uy, arena.walls, arena.wall_mask)
         tc = ray_circles(ox, oy, ux, uy, arena.cylinders, arena.cylinder_mask)
-        return nearest_hit(tw, tc, arena.wall_shade, arena.cylinder_shade)
+        return jnp.minimum(
+            jnp.min(_pack(tw, arena.wall_shade), axis=-1),
+            jnp.min(_pack(tc, arena.cylinder_shade), axis=-1),
+        )
     packed = jnp.full(jnp.shape(ox), _PACKED_NONE, jnp.int32)
     for k in range(n_walls):
         t = _ray_wall(ox, oy, ux, uy, arena.walls[k], arena.wall_mask[k])
@@ -121,7 +139,7 @@ def cast_rays(ox, oy, ux, uy, arena, unroll_max: int = UNROLL_MAX):
     for k in range(n_cyl):
         t = _ray_circle(ox, oy, ux, uy, arena.cylinders[k], arena.cylinder_mask[k])
         packed = jnp.minimum(packed, _pack(t, arena.cylinder_shade[k]))
-    return _unpack(packed)
+    return packed
 
 
 def segments_blocked(px, py, qx, qy, walls, mask) -> jax.Array:
@@ -221,3 +239,66 @@ def swept_contact(
     for k in range(cylinders.shape[-2]):
         t = jnp.minimum(t, _swept_cylinder(*move, cylinders[k], arena.cylinder_mask[k]))
     return t
+
+
+def pair_stops(px, py, dx, dy, frac, radius, skin) -> jax.Array:
+    """Latest safe stop (K, K) of each robot pair, inf where the pair never touches.
+
+    Robot i moves ``p_i + min(t, frac_i) d_i`` over the step's time t in [0, 1] (it
+    stops at ``frac_i``). For a pair with ``lo = min(frac_i, frac_j)`` and ``hi``
+    the larger: on [0, lo] both move (relative motion ``d_i - d_j``), on [lo, hi] only
+    the one with the larger fraction does. Entry [i, j] is the first time the two
+    bodies (equal ``radius``) touch, minus ``skin`` metres of the relative motion
+    along that piece, clipped at 0; the diagonal is inf. Symmetric.
+    """
+    wx = px[:, None] - px[None, :]
+    wy = py[:, None] - py[None, :]
+    vx = dx[:, None] - dx[None, :]
+    vy = dy[:, None] - dy[None, :]
+    fi, fj = frac[:, None], frac[None, :]
+    lo, hi = jnp.minimum(fi, fj), jnp.maximum(fi, fj)
+    reach = 2.0 * radius
+    s1 = _circle_entry(wx, wy, lo * vx, lo * vy, reach)
+    c1 = jnp.where(jnp.isfinite(s1), lo * s1, INF)
+    i_moves = fi > fj
+    mx = jnp.where(i_moves, dx[:, None], -dx[None, :])
+    my = jnp.where(i_moves, dy[:, None], -dy[None, :])
+    span = hi - lo
+    s2 = _circle_entry(wx + lo * vx, wy + lo * vy, span * mx, span * my, reach)
+    c2 = jnp.where(jnp.isfinite(s2), lo + span * s2, INF)
+    first = jnp.isfinite(c1)
+    contact = jnp.where(first, c1, c2)
+    speed = jnp.sqrt(jnp.where(first, vx * vx + vy * vy, mx * mx + my * my))
+    stop = jnp.maximum(contact - skin / jnp.maximum(speed, 1e-12), 0.0)
+    k = px.shape[0]
+    off_diagonal = ~jnp.eye(k, dtype=bool)
+    return jnp.where(jnp.isfinite(contact) & off_diagonal, stop, INF)
+
+
+def resolve_pairs(px, py, dx, dy, frac, radius, skin, rounds: int) -> jax.Array:
+    """Stop fractions (K,) at which no two robots touch during their moves.
+
+    Starts from ``frac`` (each robot's wall stop) and lowers each robot's fraction to
+    its earliest ``pair_stops`` until nothing changes: a fixed point has no contact
+    left (a contact needs one robot moving at that time, and it would be lowered).
+    After ``rounds`` rounds, a robot still in a contact is sent back to its start
+    (fraction 0; the starts never overlap); each such round stops at least one more
+    robot, so at most ``rounds + K + 1`` rounds run (``lax.while_loop``).
+    """
+    k = px.shape[0]
+
+    def body(carry):
+        f, n, _ = carry
+        limit = jnp.min(pair_stops(px, py, dx, dy, f, radius, skin), axis=1)
+        hit = jnp.isfinite(limit)
+        lowered = jnp.where(n >= rounds, 0.0, jnp.minimum(f, limit))
+        new = jnp.where(hit, lowered, f)
+        return new, n + 1, jnp.any(new < f)
+
+    def cond(carry):
+        _, n, changed = carry
+        return changed & (n < rounds + k + 1)
+
+    init = (frac, jnp.zeros((), jnp.int32), jnp.ones((), bool))
+    f, _, _ = jax.lax.while_loop(cond, body, init)
+    return f

@@ -71,6 +71,13 @@ def move(
     Returns:
         (x, y, heading, collided, displacement) after the step.
     """
+    dx, dy, new_heading = free_move(x, y, heading, speeds, robot, line_motion)
+    frac, collided, length = wall_stop(x, y, dx, dy, robot, arena, unroll_max)
+    return x + frac * dx, y + frac * dy, new_heading, collided, frac * length
+
+
+def free_move(x, y, heading, speeds, robot, line_motion: bool):
+    """The move of one control period without obstacles: (dx, dy, new heading)."""
     v_left, v_right = speeds[0], speeds[1]
     if line_motion:
         dist = 0.5 * (v_left + v_right) * robot.dt
@@ -80,10 +87,15 @@ def move(
         nx, ny, new_heading = kinematics(
             x, y, heading, v_left, v_right, robot.wheel_base, robot.dt
         )
-    dx, dy = nx - x, ny - y
+    return nx - x, ny - y, new_heading
+
+
+def wall_stop(x, y, dx, dy, robot, arena, unroll_max: int = UNROLL_MAX):
+    """Fraction of the move (dx, dy) the body may travel before a wall or cylinder
+    (``CONTACT_SKIN`` short of the contact), whether it touched one, the move's length.
+    """
     t_hit = swept_contact(x, y, dx, dy, robot.radius, arena, unroll_max)
     collided = t_hit <= 1.0
     length = jnp.sqrt(dx * dx + dy * dy)
     t_stop = jnp.maximum(t_hit - CONTACT_SKIN / jnp.maximum(length, 1e-12), 0.0)
-    frac = jnp.where(collided, t_stop, 1.0)
-    return x + frac * dx, y + frac * dy, new_heading, collided, frac * length
+    return jnp.where(collided, t_stop, 1.0), collided, length

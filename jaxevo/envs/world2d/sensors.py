@@ -157,18 +157,31 @@ def ir_ray_geometry(x, y, heading, robot, sensors, n_rays: int):
 
 
 def ir_ray(
-    x, y, heading, arena, robot, sensors, n_rays: int = 1, unroll_max: int = UNROLL_MAX
+    x,
+    y,
+    heading,
+    arena,
+    robot,
+    sensors,
+    n_rays: int = 1,
+    unroll_max: int = UNROLL_MAX,
+    bodies=None,
 ):
-    """IR readings (8,) of the ray model, and the per-ray hit distances (8 * n_rays,)."""
+    """IR readings (8,) of the ray model, and the per-ray hit distances (8 * n_rays,).
+
+    ``bodies``: other robots as ``(circles (M, 3), shade (M,), mask (M,))`` (see
+    ``geometry.cast_rays``), or None.
+    """
     px, py, ux, uy = ir_ray_geometry(x, y, heading, robot, sensors, n_rays)
-    t, shade = cast_rays(px, py, ux, uy, arena, unroll_max)
+    t, shade = cast_rays(px, py, ux, uy, arena, unroll_max, bodies)
     value = shade * ir_response(t, sensors.ir_range, sensors.ir_d0)
     n = robot.ir_directions.shape[0]
     return jnp.max(value.reshape(n, n_rays), axis=-1), t
 
 
-def ir_table(x, y, heading, arena, robot, sensors):
-    """IR readings (8,) of the sampled-table model (Miglino et al. 1995)."""
+def ir_table(x, y, heading, arena, robot, sensors, bodies=None):
+    """IR readings (8,) of the sampled-table model (Miglino et al. 1995); ``bodies``
+    (other robots, as for ``ir_ray``) contribute as cylinders do."""
     cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
     px, py, ux, uy = _sensor_frames(
         x, y, cos_h, sin_h, robot.radius, robot.ir_positions, robot.ir_directions
@@ -195,11 +208,24 @@ def ir_table(x, y, heading, arena, robot, sensors):
     vx, vy = cyl[:, 0] - px, cyl[:, 1] - py
     dist = jnp.maximum(jnp.sqrt(vx * vx + vy * vy) - cyl[:, 2], 0.0)
     r_cyl = lookup(vx, vy, dist, arena.cylinder_shade, arena.cylinder_mask)
-    return jnp.maximum(r_wall, r_cyl)
+    reading = jnp.maximum(r_wall, r_cyl)
+    if bodies is not None:
+        circles, body_shade, body_mask = bodies
+        vx, vy = circles[:, 0] - px, circles[:, 1] - py
+        dist = jnp.maximum(jnp.sqrt(vx * vx + vy * vy) - circles[:, 2], 0.0)
+        reading = jnp.maximum(reading, lookup(vx, vy, dist, body_shade, body_mask))
+    return reading
 
 
-def ambient_light(x, y, heading, light_on, arena, robot, sensors, occlusion: bool):
-    """Ambient light readings (S,) from every light that is on."""
+def ambient_light(
+    x, y, heading, light_on, arena, robot, sensors, occlusion: bool, leds=None
+):
+    """Ambient light readings (S,) from every light that is on.
+
+    ``leds``: other robots' LEDs as ``(positions (M, 2), intensity (M,))`` (0 = off;
+    a masked robot has intensity 0), lights like the arena's (occluded by walls when
+    ``occlusion``), or None.
+    """
     cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
     px, py, ux, uy = _sensor_frames(
         x, y, cos_h, sin_h, robot.radius, robot.light_positions, robot.light_directions
@@ -221,6 +247,26 @@ def ambient_light(x, y, heading, light_on, arena, robot, sensors, occlusion: boo
         total = total + gain[k] * jnp.maximum(cos_a, 0.0) * falloff(
             d, sensors.light_d0, sensors.light_range
         )
+    if leds is not None:
+        positions, intensity = leds
+        mx, my = positions[:, 0], positions[:, 1]
+        if occlusion:
+            m = mx.shape[0]
+            blocked = segments_blocked(
+                jnp.full((m,), x),
+                jnp.full((m,), y),
+                mx,
+                my,
+                arena.walls,
+                arena.wall_mask,
+            )
+            intensity = jnp.where(blocked, 0.0, intensity)
+        vx, vy = mx[None, :] - px[:, None], my[None, :] - py[:, None]
+        d = jnp.sqrt(vx * vx + vy * vy)
+        cos_a = (vx * ux[:, None] + vy * uy[:, None]) / jnp.maximum(d, 1e-9)
+        contrib = intensity[None, :] * jnp.maximum(cos_a, 0.0)
+        contrib = contrib * falloff(d, sensors.light_d0, sensors.light_range)
+        total = total + jnp.sum(contrib, axis=-1)
     return jnp.clip(total, 0.0, 1.0)
 
 
@@ -288,11 +334,15 @@ def camera(
     n_pixels: int,
     n_sectors: int,
     unroll_max: int = UNROLL_MAX,
+    bodies=None,
 ):
-    """Linear camera: pixels (n_pixels,) and sector means (n_sectors,)."""
+    """Linear camera: pixels (n_pixels,) and sector means (n_sectors,); ``bodies``
+    (other robots, as for ``ir_ray``, shaded as the camera sees them) or None."""
     angles = heading + camera_angles(robot.camera_fov, n_pixels)
     ox, oy = jnp.full((n_pixels,), x), jnp.full((n_pixels,), y)
-    t, shade = cast_rays(ox, oy, jnp.cos(angles), jnp.sin(angles), arena, unroll_max)
+    t, shade = cast_rays(
+        ox, oy, jnp.cos(angles), jnp.sin(angles), arena, unroll_max, bodies
+    )
     pixels = jnp.where(t <= sensors.camera_range, shade, sensors.camera_background)
     onehot, count = sector_matrix(n_pixels, n_sectors)
     return pixels, (pixels @ jnp.asarray(onehot)) / jnp.asarray(count)

@@ -128,18 +128,45 @@ def observe(
     config: WorldConfig = DEFAULT_CONFIG,
 ) -> Obs:
     """Sensor readings at the state's pose (only those the config enables)."""
+    return observe_pose(
+        key, state.x, state.y, state.heading, state.light_on, params, config
+    )
+
+
+def observe_pose(
+    key: jax.Array,
+    x: jax.Array,
+    y: jax.Array,
+    h: jax.Array,
+    light_on: jax.Array,
+    params: WorldParams,
+    config: WorldConfig,
+    *,
+    bodies=None,
+    camera_bodies=None,
+    leds=None,
+) -> Obs:
+    """``observe`` at a pose, with optional other robots (the swarm's sensing).
+
+    Args:
+        bodies: other robots for the IR, ``(circles (M, 3), shade (M,), mask (M,))``.
+        camera_bodies: the same circles with the shade the camera sees.
+        leds: other robots' LEDs for the light sensors, ``(xy (M, 2), intensity (M,))``.
+        All None: the single-robot world's readings, traced as before.
+    """
     arena, robot, sp = params.arena, params.robot, params.sensors
-    x, y, h = state.x, state.y, state.heading
     empty = jnp.zeros((0,), jnp.float32)
     if not config.ir:
         ir = empty
     elif config.ir_model == "ray":
-        ir, _ = S.ir_ray(x, y, h, arena, robot, sp, config.ir_rays, config.unroll_max)
+        ir, _ = S.ir_ray(
+            x, y, h, arena, robot, sp, config.ir_rays, config.unroll_max, bodies
+        )
     else:
-        ir = S.ir_table(x, y, h, arena, robot, sp)
+        ir = S.ir_table(x, y, h, arena, robot, sp, bodies)
     light = (
         S.ambient_light(
-            x, y, h, state.light_on, arena, robot, sp, config.light_occlusion
+            x, y, h, light_on, arena, robot, sp, config.light_occlusion, leds
         )
         if config.light
         else empty
@@ -156,6 +183,7 @@ def observe(
             config.camera_pixels,
             config.camera_sectors,
             config.unroll_max,
+            camera_bodies,
         )
     else:
         pixels, sectors = empty, empty
