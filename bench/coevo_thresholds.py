@@ -1,26 +1,36 @@
-"""Learning-test statistics of the team and co-evolution toy tasks over 20 seeds.
+"""Learning-test statistics of the team, co-evolution and swarm tasks over 20 seeds.
 
 Not a speed benchmark: it measures, offline, the statistics whose thresholds
-tests/run/test_teams.py and tests/run/test_coevolution.py assert, with the tests'
-settings, and prints min / median / max over the seeds. Run:
+tests/run/test_teams.py, tests/run/test_coevolution.py and
+tests/tasks/test_swarm_tasks.py assert, with the tests' settings (imported from the
+tests), and prints min / median / max over the seeds, how many are > 0, and the means
+of consecutive groups of 4 seeds (the tests run seeds 0-3). Run:
 
-    python bench/coevo_thresholds.py [--seeds 20]
+    python bench/coevo_thresholds.py [--seeds 20] [--only team pursuit ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
+import jax
 import numpy as np
 
-from jaxevo.analysis.coevolution import master_tournament, run_tournament
-from jaxevo.runner import evolve, resolve
-from jaxevo.runner.config import make_config
-from jaxevo.tasks import get
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-TEAM = dict(generations=15, pop_size=16, strategy="snes", chunk=15)
-PURSUIT = dict(generations=15, pop_size=16, strategy="snes", chunk=15)
-N_TRIALS = 4  # matches per pair of the master tournament
+from jaxevo.analysis.coevolution import master_tournament, run_tournament  # noqa: E402
+from jaxevo.runner import evolve, make_config, resolve  # noqa: E402
+from jaxevo.tasks import get  # noqa: E402
+from tests.run.test_coevolution import PURSUIT, TRIALS  # noqa: E402
+from tests.run.test_teams import LEARN  # noqa: E402
+from tests.tasks.test_swarm_tasks import (  # noqa: E402
+    FORAGING,
+    MEDEA_LIFETIMES,
+    PREDATOR,
+    medea_task,
+)
 
 
 def _stats(name: str, values: np.ndarray) -> None:
@@ -33,32 +43,71 @@ def _stats(name: str, values: np.ndarray) -> None:
     )
 
 
-def team(n_seeds: int) -> None:
-    for name in ("toy-team", "toy-team-homogeneous"):
-        result = evolve(name, seeds=n_seeds, **TEAM)
-        mean = result.metrics["mean"][:, 0]
-        _stats(f"{name} mean[-3:] - mean[0]", mean[-3:].mean(0) - mean[0])
-        _stats(f"{name} mean[-3:]", mean[-3:].mean(0))
+def _gain(values: np.ndarray) -> np.ndarray:
+    """mean of the last 3 entries minus the first, along axis 0."""
+    return values[-3:].mean(axis=0) - values[0]
 
 
-def pursuit(n_seeds: int) -> None:
-    result = evolve("toy-pursuit", seeds=n_seeds, **PURSUIT)
-    task = get("toy-pursuit")
-    plan = resolve(make_config(task, seeds=n_seeds, **PURSUIT))
+def team(n: int) -> None:
+    result = evolve("toy-team", **{**LEARN, "seeds": n})
+    _stats("toy-team team_mean gain", _gain(result.metrics["team_mean"][:, 0]))
+
+
+def _tournament(name: str, kw: dict, n: int) -> None:
+    task = get(name)
+    kw = {**kw, "seeds": n}
+    result = evolve(task, **kw)
+    plan = resolve(make_config(task, **kw))
     data = run_tournament(
-        task, plan.task_params, result.generation_best, n_trials=N_TRIALS
+        plan.task, plan.task_params, result.generation_best, n_trials=TRIALS
     )
-    score_a, score_b = master_tournament(data["fitness_pursuer"], data["fitness_evader"])
-    a, b = score_a[0], score_b[0]
-    _stats("pursuer master score[-1] - score[0]", a[:, -1] - a[:, 0])
-    _stats("pursuer master score[-3:] - score[0]", a[:, -3:].mean(1) - a[:, 0])
-    _stats("evader master score[-1] - score[0]", b[:, -1] - b[:, 0])
-    _stats("evader master score[-3:] - score[0]", b[:, -3:].mean(1) - b[:, 0])
+    first, second = task.populations
+    a, b = master_tournament(data[f"fitness_{first}"], data[f"fitness_{second}"])
+    _stats(f"{name} {first} master-score gain", _gain(a[0].T))
+    _stats(f"{name} {second} master-score gain", _gain(b[0].T))
 
+
+def pursuit(n: int) -> None:
+    _tournament("toy-pursuit", PURSUIT, n)
+
+
+def predator_prey(n: int) -> None:
+    _tournament("predator-prey", PREDATOR, n)
+
+
+def collective(n: int) -> None:
+    result = evolve("collective-foraging", **{**FORAGING, "seeds": n})
+    _stats(
+        "collective-foraging team_mean gain", _gain(result.metrics["team_mean"][:, 0])
+    )
+
+
+def medea(n: int) -> None:
+    from jaxevo_tasks.medea import online_evolution
+
+    task = medea_task()
+    params = task.default_params()
+    keys = jax.vmap(jax.random.key)(np.arange(n))
+    run = jax.jit(
+        jax.vmap(lambda k: online_evolution(k, task, params, MEDEA_LIFETIMES))
+    )
+    spread = np.asarray(run(keys)["spread"])
+    gain = spread[:, -5:].mean(axis=1) - spread[:, :5].mean(axis=1)
+    _stats("medea spread gain (last 5 - first 5 lifetimes)", gain)
+
+
+MEASURES = {
+    "team": team,
+    "pursuit": pursuit,
+    "predator-prey": predator_prey,
+    "collective": collective,
+    "medea": medea,
+}
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--only", nargs="*", choices=sorted(MEASURES))
     args = parser.parse_args()
-    team(args.seeds)
-    pursuit(args.seeds)
+    for name in args.only or MEASURES:
+        MEASURES[name](args.seeds)

@@ -70,7 +70,7 @@ class ToyTeam(TeamTask):
     description = "toy: K tanh-net points cover K targets as a team (tests, demos)"
     low = -3.0
     high = 3.0
-    strategy = "snes"
+    strategy = "ga"  # a diverse population: team-mates differ (SNES samples one mean)
     generations = 40
     pop_size = 32
     seeds = 2

@@ -19,6 +19,7 @@ deterministic).
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,14 @@ def match_matrix(
     """
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
         raise ValueError(f"n_trials must be an int >= 1, got {n_trials!r}")
+    fa, fb = _matrix(
+        task, params, jnp.asarray(genomes_a), jnp.asarray(genomes_b), key, n_trials
+    )
+    return np.asarray(fa, np.float64), np.asarray(fb, np.float64)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 5))
+def _matrix(task, params, genomes_a, genomes_b, key, n_trials):
     keys = jax.vmap(lambda t: jax.random.fold_in(key, t))(jnp.arange(n_trials))
 
     def one(ga, gb):
@@ -65,10 +74,7 @@ def match_matrix(
         fa, fb = jax.vmap(trial)(keys)
         return jnp.mean(fa), jnp.mean(fb)
 
-    fa, fb = jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(
-        jnp.asarray(genomes_a), jnp.asarray(genomes_b)
-    )
-    return np.asarray(fa, np.float64), np.asarray(fb, np.float64)
+    return jax.vmap(jax.vmap(one, (None, 0)), (0, None))(genomes_a, genomes_b)
 
 
 def master_tournament(

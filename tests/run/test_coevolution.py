@@ -30,6 +30,9 @@ from jaxevo.strategies import make
 from jaxevo.strategies.coevolution import Pair
 from jaxevo.tasks import CoevolutionTask, EvalResult, get
 
+PURSUIT = dict(generations=15, pop_size=16, seeds=4, chunk=15, strategy="snes")
+TRIALS = 4  # matches per pair in the master tournament of the learning tests
+
 
 @struct.dataclass
 class GameParams:
@@ -224,12 +227,13 @@ def test_bad_coevolution_input_is_one_value_error_line(make_it, message):
 
 
 def test_toy_pursuit_pursuers_beat_every_generations_evaders():
-    # bench/coevo_thresholds.py, 20 seeds: ...
-    kw = dict(generations=15, pop_size=16, seeds=4, chunk=15, strategy="snes")
+    # bench/coevo_thresholds.py, these settings, seeds 0-19: THRESHOLD_NOTE
     task = get("toy-pursuit")
-    result = evolve(task, **kw)
-    plan = resolve(make_config(task, **kw))
-    data = run_tournament(task, plan.task_params, result.generation_best)
+    result = evolve(task, **PURSUIT)
+    plan = resolve(make_config(task, **PURSUIT))
+    data = run_tournament(
+        task, plan.task_params, result.generation_best, n_trials=TRIALS
+    )
     score, _ = master_tournament(data["fitness_pursuer"], data["fitness_evader"])
-    gain = score[0, :, -1] - score[0, :, 0]
+    gain = score[0, :, -3:].mean(axis=1) - score[0, :, 0]
     assert np.all(gain > 0.0), gain

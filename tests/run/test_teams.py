@@ -24,6 +24,7 @@ from jaxevo.tasks.teams import team_fitness
 from tests.run.test_sharding import ROOT, TIMEOUT_S, subprocess_env
 
 K = 2
+LEARN = dict(generations=15, pop_size=32, seeds=4, chunk=15, strategy="ga")
 SLOT = 0.01  # the probe's bonus per member slot, so that the slot order matters
 
 
@@ -111,7 +112,7 @@ def test_one_generation_equals_a_hand_built_reference(regroup, credit, give_team
             np.testing.assert_allclose(mean, state.mean, rtol=1e-5, atol=1e-6)
 
 
-def test_resume_and_two_devices_are_bit_identical(tmp_path):
+def test_resume_is_bit_identical(tmp_path):
     task = ProbeTeam(team_size=K, regroup=True, credit="individual")
     kw = dict(pop_size=8, seeds=2, chunk=2, sweep={"task.scale": [1, 2]})
     whole = evolve(task, generations=4, **kw)
@@ -120,12 +121,28 @@ def test_resume_and_two_devices_are_bit_identical(tmp_path):
     for name in whole.metrics:
         assert np.array_equal(whole.metrics[name], resumed.metrics[name]), name
     assert np.array_equal(whole.best_genomes, resumed.best_genomes)
-    # toy-team on a mesh of 2 fake CPU devices (4 teams split 2 + 2): bit-identical.
-    args = dict(generations=3, pop_size=8, seeds=2, chunk=3)
-    one = evolve("toy-team", **args)
+
+
+@pytest.fixture(scope="module")
+def team_run():
+    """toy-team, heterogeneous teams of 2 with team credit, GA: the learning run."""
+    return evolve("toy-team", **LEARN)
+
+
+def test_toy_team_learns(team_run):
+    # bench/coevo_thresholds.py, these settings, seeds 0-19: the gain of the
+    # generation-mean team fitness, mean(team_mean[-3:]) - team_mean[0], was
+    # min 0.311, median 0.734 (20/20 > 0); asserted: > 0.15 for each of 4 seeds.
+    team_mean = team_run.metrics["team_mean"][:, 0]
+    gain = team_mean[-3:].mean(axis=0) - team_mean[0]
+    assert np.all(gain > 0.15), gain
+
+
+def test_two_devices_are_bit_identical(team_run, tmp_path):
+    # 16 teams split 8 + 8 over a mesh of 2 fake CPU devices: bit-identical.
     code = (
         "import sys, numpy as np; from jaxevo.runner import evolve; "
-        f"r = evolve('toy-team', devices=2, **{args!r}); "
+        f"r = evolve('toy-team', devices=2, **{LEARN!r}); "
         "np.savez(sys.argv[1], **r.metrics, genomes=r.best_genomes)"
     )
     out = tmp_path / "two.npz"
@@ -138,9 +155,9 @@ def test_resume_and_two_devices_are_bit_identical(tmp_path):
         timeout=TIMEOUT_S,
     )
     two = np.load(out)
-    for name in one.metrics:
-        assert np.array_equal(two[name], one.metrics[name]), name
-    assert np.array_equal(two["genomes"], one.best_genomes)
+    for name in team_run.metrics:
+        assert np.array_equal(two[name], team_run.metrics[name]), name
+    assert np.array_equal(two["genomes"], team_run.best_genomes)
 
 
 def test_homogeneous_teams_clone_one_genome():
@@ -178,11 +195,3 @@ def test_bad_team_input_is_one_value_error_line(make, message):
     with pytest.raises(ValueError, match=message) as info:
         make()
     assert "\n" not in str(info.value)
-
-
-def test_toy_team_learns():
-    # bench/coevo_thresholds.py, 20 seeds (0-19), these settings: the best team's
-    # coverage gain best_so_far[-1] - best[0] was min ..., median ...; threshold below.
-    result = evolve("toy-team", generations=15, pop_size=16, seeds=4, chunk=15)
-    gain = result.metrics["best_so_far"][-1, 0] - result.metrics["best"][0, 0]
-    assert np.all(gain > 0.0), gain

@@ -1,0 +1,264 @@
+"""``medea``: online embodied evolution in a swarm, mEDEA (Bredeche & Montanier 2012).
+
+mEDEA, "minimal Environment-driven Distributed Evolutionary Adaptation" (Bredeche,
+Montanier, Liu & Winfield 2012, "Environment-driven distributed evolutionary
+adaptation in a population of autonomous robotic agents"): every robot of a swarm
+carries one active genome that drives it for a lifetime of ``lifetime`` steps. While
+active, a robot broadcasts its genome to every robot within ``env.comm_range``; each
+robot keeps the genomes it heard this lifetime (one per sender). At the end of the
+lifetime every robot picks one received genome uniformly at random, mutates it
+(Gaussian, ``task.sigma``, clipped to the gene range) and makes it its new active
+genome; a robot that heard no one becomes inactive for the next lifetime (it stands
+still and is silent, but listens, and is re-activated by the first genome it hears).
+There is no fitness and no central selection: genomes that make their robot meet
+others spread. The robots keep their poses from one lifetime to the next (the swarm is
+never reset).
+
+``run_online`` / ``online_evolution`` run the whole process as one jitted
+``lax.scan`` over lifetimes (each a scan over steps), like the organisms' online
+evolution. Per lifetime they record the swarm's mean "spread", the number of robots
+each active robot reached (what mEDEA implicitly selects for), the active count and
+the poses. The registered task's ``evaluate`` scores one genome cloned into the whole
+swarm for one lifetime by the same spread: a centralised, offline baseline
+(``jaxevo run medea``).
+
+Reconstructed: 8 e-pucks (8 IR sensors) in a 1 m square arena, controller a tanh
+perceptron (8 IR + bias -> 2 wheels, weights in [-``w_max``, ``w_max``]), lifetime 100
+steps of 100 ms, ``comm_range`` 0.15 m, ``sigma`` 0.1 on genes in [-1, 1], random
+initial genomes and poses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxevo.envs.world2d import (
+    Swarm,
+    SwarmConfig,
+    SwarmParams,
+    WorldConfig,
+    box_walls,
+    epuck,
+    make_arena,
+    make_params,
+    swarm_params,
+)
+from jaxevo.tasks import EvalResult, Task, check_int_fields, clone, register
+from jaxevo.types import PRNGKey
+from jaxevo_tasks._swarm_common import active_weights, net_forward, net_size
+
+N_IR, N_OUT = 8, 2
+
+
+@struct.dataclass
+class MedeaParams:
+    """Sweepable numbers of mEDEA.
+
+    Attributes:
+        env: the swarm world; ``env.comm_range`` is the broadcast range (m).
+        sigma: standard deviation of the Gaussian mutation of a received genome.
+        active_threshold: ``|w|`` above which a weight counts in network_size.
+    """
+
+    env: SwarmParams
+    sigma: jax.Array
+    active_threshold: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Medea(Task):
+    """mEDEA in a swarm of e-pucks (see the module docstring).
+
+    Attributes:
+        n_robots: robots of the swarm.
+        lifetime: steps per lifetime.
+        lifetimes: lifetimes of ``run_online`` by default.
+        arena_size: side of the square arena (m).
+        w_max: weights and biases in [-w_max, w_max].
+    """
+
+    n_robots: int = 8
+    lifetime: int = 100
+    lifetimes: int = 40
+    arena_size: float = 1.0
+    w_max: float = 5.0
+
+    name = "medea"
+    description = "mEDEA (Bredeche & Montanier 2012): online embodied swarm evolution"
+    low = -1.0
+    high = 1.0
+    strategy = "snes"
+    generations = 30
+    pop_size = 16
+    quick = {"generations": 8, "pop_size": 8, "lifetime": 60}
+
+    def __post_init__(self):
+        check_int_fields(self, ("n_robots", "lifetime", "lifetimes"))
+        if self.n_robots < 2:
+            raise ValueError(
+                f"{self.name}: n_robots must be >= 2 (genomes spread between robots), "
+                f"got {self.n_robots}"
+            )
+
+    @property
+    def swarm(self) -> Swarm:
+        """K e-pucks with IR sensors only."""
+        world = WorldConfig(ir=True, light=False, ground=False, camera=False)
+        return Swarm(SwarmConfig(world=world, n_robots=self.n_robots))
+
+    @property
+    def genome_size(self) -> int:
+        return net_size(N_IR, 0, N_OUT)
+
+    def default_params(self) -> MedeaParams:
+        s = self.arena_size
+        arena = make_arena(
+            box_walls(0.0, 0.0, s, s),
+            bounds=(0.0, 0.0, s, s),
+            start_region=(0.05, 0.05, s - 0.05, s - 0.05),
+        )
+        world = make_params(arena, epuck())
+        return MedeaParams(
+            env=swarm_params(world, self.n_robots, comm_range=0.15),
+            sigma=jnp.float32(0.1),
+            active_threshold=jnp.float32(0.1),
+        )
+
+    def validate_params(self, params: MedeaParams) -> None:
+        if float(np.asarray(params.sigma)) < 0:
+            raise ValueError(f"task.sigma must be >= 0, got {params.sigma}")
+
+    def live(self, key, state, genomes, active, params):
+        """One lifetime from ``state``: (final state, heard (K, K), poses (T, K, 3)).
+
+        ``heard[i, j]``: robot i received robot j's genome (j active, within range).
+        """
+        swarm, env = self.swarm, params.env
+        k = self.n_robots
+        k_obs, k_steps = jax.random.split(key)
+        obs = swarm.observe(k_obs, state, env)
+        others = ~jnp.eye(k, dtype=bool)
+
+        def body(carry, key):
+            state, obs, heard = carry
+            commands = jax.vmap(lambda g, x: net_forward(g, x, 0, N_OUT, self.w_max))(
+                genomes, obs.ir
+            )
+            commands = jnp.where(active[:, None], jnp.nan_to_num(commands), 0.0)
+            state, obs, info = swarm.step(key, state, commands, env)
+            gap = jnp.hypot(
+                state.x[:, None] - state.x[None, :], state.y[:, None] - state.y[None, :]
+            )
+            hears = (gap <= env.comm_range) & others & active[None, :]
+            return (state, obs, heard | hears), info.pose
+
+        heard = jnp.zeros((k, k), bool)
+        keys = jax.random.split(k_steps, self.lifetime)
+        (state, _, heard), poses = jax.lax.scan(body, (state, obs, heard), keys)
+        return state, heard, poses
+
+    def evaluate(self, key, genome, params) -> EvalResult:
+        """A swarm of clones of ``genome``, one lifetime: fitness = mean spread."""
+        k_reset, k_live = jax.random.split(key)
+        state = self.swarm.reset(k_reset, params.env)
+        genomes = clone(genome, self.n_robots)
+        active = jnp.ones((self.n_robots,), bool)
+        _, heard, _ = self.live(k_live, state, genomes, active, params)
+        spread = jnp.mean(jnp.sum(heard, axis=0).astype(jnp.float32))
+        return EvalResult(
+            fitness=spread,
+            terms={"spread": spread},
+            network_size=active_weights(genome, params.active_threshold, self.w_max),
+        )
+
+    def rollout(self, key, genome, params) -> dict[str, Any]:
+        k_reset, k_live = jax.random.split(key)
+        state = self.swarm.reset(k_reset, params.env)
+        genomes = clone(genome, self.n_robots)
+        active = jnp.ones((self.n_robots,), bool)
+        _, _, poses = self.live(k_live, state, genomes, active, params)
+        return {"pose": poses[:, 0], "poses": poses}
+
+
+def online_evolution(
+    key: PRNGKey, task: Medea, params: MedeaParams, lifetimes: int
+) -> dict[str, jax.Array]:
+    """mEDEA for ``lifetimes`` lifetimes (pure; jit / vmap over keys).
+
+    Returns:
+        ``spread`` (L,) mean number of robots each active robot reached, ``n_active``
+        (L,), ``genomes`` (L, K, D) and ``active`` (L, K) at the start of each
+        lifetime, ``final_pose`` (L, K, 3).
+    """
+    k = task.n_robots
+    k_reset, k_genomes, k_run = jax.random.split(key, 3)
+    state = task.swarm.reset(k_reset, params.env)
+    genomes = jax.random.uniform(
+        k_genomes, (k, task.genome_size), jnp.float32, task.low, task.high
+    )
+    active = jnp.ones((k,), bool)
+
+    def lifetime(carry, key):
+        state, genomes, active = carry
+        k_live, k_pick, k_mutate = jax.random.split(key, 3)
+        new_state, heard, poses = task.live(k_live, state, genomes, active, params)
+        reached = jnp.sum(heard, axis=0).astype(jnp.float32)  # (K,) per sender
+        n_active = jnp.sum(active)
+        spread = jnp.sum(jnp.where(active, reached, 0.0)) / jnp.maximum(n_active, 1)
+        scores = jax.random.uniform(k_pick, (k, k))
+        pick = jnp.argmax(jnp.where(heard, scores, -1.0), axis=1)
+        noise = params.sigma * jax.random.normal(k_mutate, genomes.shape)
+        offspring = jnp.clip(genomes[pick] + noise, task.low, task.high)
+        got = jnp.any(heard, axis=1)
+        record = {
+            "spread": spread,
+            "n_active": n_active,
+            "genomes": genomes,
+            "active": active,
+            "final_pose": poses[-1],
+        }
+        new_genomes = jnp.where(got[:, None], offspring, genomes)
+        return (new_state, new_genomes, got), record
+
+    keys = jax.random.split(k_run, lifetimes)
+    _, records = jax.lax.scan(lifetime, (state, genomes, active), keys)
+    return records
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _run(key, task, lifetimes, params):
+    return online_evolution(key, task, params, lifetimes)
+
+
+def run_online(
+    key: PRNGKey,
+    task: Medea,
+    lifetimes: int | None = None,
+    *,
+    params: MedeaParams | None = None,
+) -> dict[str, np.ndarray]:
+    """Run mEDEA on one swarm (jitted ``lax.scan``); see ``online_evolution``.
+
+    Args:
+        key: PRNG key of the whole run.
+        task: a ``Medea`` task (e.g. ``jaxevo.tasks.get("medea")``).
+        lifetimes: default ``task.lifetimes``.
+        params: default ``task.default_params()``.
+    """
+    lifetimes = task.lifetimes if lifetimes is None else lifetimes
+    if isinstance(lifetimes, bool) or not isinstance(lifetimes, int) or lifetimes < 1:
+        raise ValueError(f"lifetimes must be an int >= 1, got {lifetimes!r}")
+    params = task.default_params() if params is None else params
+    task.validate_params(params)
+    records = _run(key, task, lifetimes, params)
+    return {k: np.asarray(v) for k, v in jax.device_get(records).items()}
+
+
+MEDEA = register(Medea())
