@@ -28,17 +28,22 @@ from tests.run.test_teams import LEARN  # noqa: E402
 from tests.tasks.test_swarm_tasks import (  # noqa: E402
     FORAGING,
     MEDEA_LIFETIMES,
+    MEDEA_SWARMS,
     PREDATOR,
+    medea_gain,
     medea_task,
 )
 
 
-def _stats(name: str, values: np.ndarray) -> None:
+def _stats(name: str, values: np.ndarray, group: int = 4) -> None:
     values = np.asarray(values, np.float64)
+    means = np.round(
+        values[: values.size // group * group].reshape(-1, group).mean(1), 3
+    )
     print(
         f"{name}: min {values.min():.4f} median {np.median(values):.4f} "
         f"max {values.max():.4f}, > 0 in {np.sum(values > 0)}/{values.size}; "
-        f"means of seeds 4i..4i+3: {np.round(values.reshape(-1, 4).mean(1), 3)}",
+        f"means of seeds {group}i..{group}i+{group - 1}: {means}",
         flush=True,
     )
 
@@ -92,8 +97,7 @@ def medea(n: int) -> None:
         jax.vmap(lambda k: online_evolution(k, task, params, MEDEA_LIFETIMES))
     )
     spread = np.asarray(run(keys)["spread"])
-    gain = spread[:, -5:].mean(axis=1) - spread[:, :5].mean(axis=1)
-    _stats("medea spread gain (last 5 - first 5 lifetimes)", gain)
+    _stats("medea spread gain", medea_gain(spread), group=MEDEA_SWARMS)
 
 
 MEASURES = {
@@ -106,7 +110,7 @@ MEASURES = {
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=20, help="medea: use 24")
     parser.add_argument("--only", nargs="*", choices=sorted(MEASURES))
     args = parser.parse_args()
     for name in args.only or MEASURES:

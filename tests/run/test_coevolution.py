@@ -146,7 +146,7 @@ def test_halls_of_fame_keep_each_generations_best():
     state, _ = pair.tell(state, ga, jnp.array([9.0, 0, 0, 0]), gb, fits[0])
     np.testing.assert_array_equal(state.hall_b[0], gb[1])  # the ring buffer wrapped
     np.testing.assert_array_equal(state.hall_b[1], gb[3])
-    np.testing.assert_array_equal(state.hall_a, ga[[1, 0]])
+    np.testing.assert_array_equal(state.hall_a, ga[np.array([1, 0])])
 
 
 def test_resume_is_bit_identical_with_generation_best_and_plots(tmp_path):
@@ -227,7 +227,10 @@ def test_bad_coevolution_input_is_one_value_error_line(make_it, message):
 
 
 def test_toy_pursuit_pursuers_beat_every_generations_evaders():
-    # bench/coevo_thresholds.py, these settings, seeds 0-19: THRESHOLD_NOTE
+    # bench/coevo_thresholds.py, these settings, seeds 0-19: the pursuers' master-score
+    # gain (mean of the last 3 generations minus generation 0) was min -0.022, median
+    # 0.552 (19/20 > 0); its mean over seeds 4i..4i+3 was 0.376 to 0.865 over the 5
+    # groups. Asserted: the mean over seeds 0-3 > 0.15.
     task = get("toy-pursuit")
     result = evolve(task, **PURSUIT)
     plan = resolve(make_config(task, **PURSUIT))
@@ -236,4 +239,4 @@ def test_toy_pursuit_pursuers_beat_every_generations_evaders():
     )
     score, _ = master_tournament(data["fitness_pursuer"], data["fitness_evader"])
     gain = score[0, :, -3:].mean(axis=1) - score[0, :, 0]
-    assert np.all(gain > 0.0), gain
+    assert gain.mean() > 0.15, gain

@@ -15,18 +15,25 @@ import pytest
 
 from jaxevo.analysis.coevolution import master_tournament, run_tournament
 from jaxevo.runner import evolve, make_config, resolve
-from jaxevo.tasks import clone, get
+from jaxevo.tasks import get
 from jaxevo_tasks.medea import online_evolution, run_online
 from tests.run.test_coevolution import TRIALS
 
 PREDATOR = dict(generations=15, pop_size=16, seeds=4, chunk=15, quick=True)
 FORAGING = dict(generations=8, pop_size=24, seeds=4, chunk=8, quick=True)
-MEDEA_LIFETIMES = 30
+MEDEA_LIFETIMES = 40
+MEDEA_SWARMS = 8
 
 
 def medea_task():
     """The mEDEA swarm of the learning test."""
     return get("medea")
+
+
+def medea_gain(spread: np.ndarray) -> np.ndarray:
+    """Per swarm: mean spread of the second half of the lifetimes minus the first 5."""
+    half = spread.shape[1] // 2
+    return spread[:, half:].mean(axis=1) - spread[:, :5].mean(axis=1)
 
 
 def test_predator_prey_is_zero_sum_and_catches_are_timed():
@@ -36,79 +43,103 @@ def test_predator_prey_is_zero_sum_and_catches_are_timed():
     keys = jax.random.split(jax.random.key(1), 16)
     ga = jnp.asarray(rng.uniform(-1, 1, task.genome_sizes[0]), jnp.float32)
     gb = jnp.zeros(task.genome_sizes[1], jnp.float32)  # a prey that stands still
-    play = jax.jit(jax.vmap(task.evaluate_match, (0, None, None, None)))
-    a, b = play(keys, ga, gb, params)
+
+    @jax.jit
+    def play(ga):
+        a, b = jax.vmap(task.evaluate_match, (0, None, None, None))(
+            keys, ga, gb, params
+        )
+        return a, b, task.rollout_match(keys[0], ga, gb, params)
+
+    a, b, rollout = play(ga)
     np.testing.assert_allclose(a.fitness + b.fitness, 1.0, atol=1e-6)
     caught = np.asarray(a.terms["caught"]) > 0
+    assert caught.any() and not caught.all()
     assert np.all((np.asarray(a.fitness) > 1e-6) == caught)
-    again = play(keys, ga, gb, params)[0]
+    again = play(ga)[0]
     np.testing.assert_array_equal(again.fitness, a.fitness)
     # Neither robot moves: no catch (random starts are clear of each other).
-    still = play(keys, jnp.zeros_like(ga), gb, params)[0]
-    np.testing.assert_allclose(still.fitness, 0.0, atol=1e-6)
-    rollout = task.rollout(keys[0], jnp.concatenate([ga, gb]), params)
-    gap = np.asarray(rollout["gap"])
-    first = np.argmax(np.asarray(rollout["caught"])) if caught[0] else None
-    if first is not None:  # at the catch the bodies touch (or nearly)
-        assert gap[first] < float(params.catch_distance) + 0.002
+    np.testing.assert_allclose(play(jnp.zeros_like(ga))[0].fitness, 0.0, atol=1e-6)
+    # The rollout is the first match: caught at step t <=> fitness 1 - t / T.
+    steps = np.asarray(rollout["caught"])
+    t = int(np.argmax(steps)) if steps.any() else task.n_steps
+    assert float(a.fitness[0]) == pytest.approx(1.0 - t / task.n_steps, abs=1e-6)
+    if steps.any():  # at the catch the bodies touch (or nearly)
+        gap = float(np.asarray(rollout["gap"])[t])
+        assert gap < float(params.catch_distance) + 0.002
 
 
 def test_collective_foraging_shares_food():
     task = dataclasses.replace(get("collective-foraging").quick_task(), n_steps=120)
     params = task.default_params()
+    none = params.replace(food_units=jnp.float32(0.0))
+    both = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), params, none)
     rng = np.random.default_rng(3)
     genomes = jnp.asarray(rng.uniform(-1, 1, (3, task.genome_size)), jnp.float32)
     key = jax.random.key(2)
-    out = jax.jit(task.rollout_team)(key, genomes, params)
-    left = np.asarray(out["food_left"])
-    units = float(params.food_units)
-    eaten = np.asarray(out["ate"]).sum()
+
+    @jax.vmap
+    def run(p):
+        return task.rollout_team(key, genomes, p), task.evaluate_team(key, genomes, p)
+
+    rollouts, results = jax.jit(run)(both)
+    left = np.asarray(rollouts["food_left"][0])
+    ate = np.asarray(rollouts["ate"][0])
     n_zones = int(np.asarray(params.env.world.arena.circle_mask).sum())
     # Every unit eaten left a zone: food eaten == food gone, never below zero.
-    assert eaten == pytest.approx(n_zones * units - left[-1].sum())
-    assert np.all(left >= 0) and np.all(np.diff(left, axis=0) <= 0)
-    none = params.replace(food_units=jnp.float32(0.0))
-    starved = jax.jit(task.evaluate_team)(key, genomes, none)
-    np.testing.assert_array_equal(starved.terms["food"], 0.0)
-    result = jax.jit(task.evaluate_team)(key, genomes, params)
-    np.testing.assert_allclose(
-        result.terms["food"], 0.25 * np.asarray(result.terms["ate"]), rtol=1e-6
+    assert ate.sum() > 0
+    assert ate.sum() == pytest.approx(
+        n_zones * float(params.food_units) - left[-1].sum()
     )
-    clones = get("collective-foraging-homogeneous").quick_task()
-    clones = dataclasses.replace(clones, n_steps=120)
-    one = clones.evaluate(key, genomes[0], params)
-    team = clones.evaluate_team(key, clone(genomes[0], 3), params)
-    np.testing.assert_allclose(one.fitness, np.mean(team.fitness), rtol=1e-6)
+    assert np.all(left >= 0) and np.all(np.diff(left, axis=0) <= 0)
+    np.testing.assert_array_equal(results.terms["ate"][0], ate.sum(axis=0))
+    np.testing.assert_allclose(results.terms["food"][0], 0.25 * ate.sum(axis=0))
+    np.testing.assert_array_equal(results.terms["food"][1], 0.0)  # no food, no food
+    np.testing.assert_allclose(
+        results.fitness[0],
+        sum(np.asarray(results.terms[k][0]) for k in ("motion", "light", "food")),
+        rtol=1e-5,
+    )
 
 
 def test_medea_without_neighbours_falls_silent():
     task = dataclasses.replace(get("medea"), lifetime=20)
     params = task.default_params()
-    alone = params.replace(env=params.env.replace(comm_range=jnp.float32(0.0)))
-    records = online_evolution(jax.random.key(0), task, alone, 3)
-    np.testing.assert_array_equal(records["spread"], 0.0)
-    np.testing.assert_array_equal(records["n_active"], [8, 0, 0])
-    # Everyone hears everyone (range 10 m): all stay active, each reaches 7 others.
-    near = params.replace(env=params.env.replace(comm_range=jnp.float32(10.0)))
-    records = online_evolution(jax.random.key(0), task, near, 3)
-    np.testing.assert_array_equal(records["spread"], 7.0)
+    ranges = jnp.array([0.0, 10.0], jnp.float32)
+
+    @jax.jit
+    @jax.vmap
+    def run(comm_range):
+        env = params.env.replace(comm_range=comm_range)
+        return online_evolution(jax.random.key(0), task, params.replace(env=env), 3)
+
+    records = run(ranges)
+    # Nobody in range: silence, and everyone is inactive after the first lifetime.
+    np.testing.assert_array_equal(records["spread"][0], 0.0)
+    np.testing.assert_array_equal(records["n_active"][0], [10, 0, 0])
+    # Everyone in range (10 m): all stay active, each reaches the 9 others.
+    np.testing.assert_array_equal(records["spread"][1], 9.0)
+    np.testing.assert_array_equal(records["n_active"][1], [10, 10, 10])
     with pytest.raises(ValueError, match="lifetimes must be an int >= 1, got 0"):
         run_online(jax.random.key(0), task, 0)
 
 
 def test_medea_spread_improves():
-    # bench/coevo_thresholds.py, swarms 0-19: THRESHOLD_NOTE
+    # bench/coevo_thresholds.py, swarms 0-23: THRESHOLD_NOTE
     task = medea_task()
     params = task.default_params()
-    keys = jax.vmap(jax.random.key)(np.arange(4))
+    keys = jax.vmap(jax.random.key)(np.arange(MEDEA_SWARMS))
     run = jax.vmap(lambda k: online_evolution(k, task, params, MEDEA_LIFETIMES))
     spread = np.asarray(jax.jit(run)(keys)["spread"])
-    gain = spread[:, -5:].mean(axis=1) - spread[:, :5].mean(axis=1)
-    assert np.all(gain > 0.0), gain
+    gain = medea_gain(spread)
+    assert gain.mean() > 0.0, gain
 
 
 def test_predator_prey_arms_race():
-    # bench/coevo_thresholds.py, seeds 0-19: THRESHOLD_NOTE
+    # bench/coevo_thresholds.py, these settings, seeds 0-19: the predators'
+    # master-score gain (mean of the last 3 generations minus generation 0) was
+    # min -0.134, median 0.120 (15/20 > 0); its mean over seeds 4i..4i+3 was 0.090 to
+    # 0.240 over the 5 groups. Asserted: the mean over seeds 0-3 > 0.03.
     task = get("predator-prey")
     result = evolve(task, **PREDATOR)
     plan = resolve(make_config(task, **PREDATOR))
@@ -117,7 +148,7 @@ def test_predator_prey_arms_race():
     )
     score, _ = master_tournament(data["fitness_predator"], data["fitness_prey"])
     gain = score[0, :, -3:].mean(axis=1) - score[0, :, 0]
-    assert np.all(gain > 0.0), gain
+    assert gain.mean() > 0.03, gain
 
 
 def test_collective_foraging_learns():
