@@ -25,14 +25,16 @@ from jaxevo.runner import evolve, make_config, resolve  # noqa: E402
 from jaxevo.tasks import get  # noqa: E402
 from tests.run.test_coevolution import PURSUIT, TRIALS  # noqa: E402
 from tests.run.test_teams import LEARN  # noqa: E402
-from tests.tasks.test_swarm_tasks import (  # noqa: E402
-    FORAGING,
-    MEDEA_LIFETIMES,
-    MEDEA_SWARMS,
-    PREDATOR,
-    medea_gain,
-    medea_task,
-)
+from tests.tasks.test_swarm_tasks import FORAGING, PREDATOR  # noqa: E402
+
+MEDEA_LIFETIMES = 40
+MEDEA_SWARMS = 8  # group size of the printed means
+
+
+def medea_gain(spread: np.ndarray) -> np.ndarray:
+    """Per swarm: mean spread of the second half of the lifetimes minus the first 5."""
+    half = spread.shape[1] // 2
+    return spread[:, half:].mean(axis=1) - spread[:, :5].mean(axis=1)
 
 
 def _stats(name: str, values: np.ndarray, group: int = 4) -> None:
@@ -90,7 +92,7 @@ def collective(n: int) -> None:
 def medea(n: int) -> None:
     from jaxevo_tasks.medea import online_evolution
 
-    task = medea_task()
+    task = get("medea")
     params = task.default_params()
     keys = jax.vmap(jax.random.key)(np.arange(n))
     run = jax.jit(
