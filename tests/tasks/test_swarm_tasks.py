@@ -131,8 +131,10 @@ def test_predator_prey_arms_race():
 
 
 def test_collective_foraging_learns():
-    # bench/coevo_thresholds.py, seeds 0-19: THRESHOLD_NOTE
+    # bench/coevo_thresholds.py, these settings, seeds 0-19: the gain of the
+    # generation-mean team fitness, mean(team_mean[-3:]) - team_mean[0], was min 13.8,
+    # median 44.8, max 69.1 (20/20 > 0). Asserted: > 5 for each of seeds 0-3.
     result = evolve("collective-foraging", **FORAGING)
     team = result.metrics["team_mean"][:, 0]
     gain = team[-3:].mean(axis=0) - team[0]
-    assert np.all(gain > 0.0), gain
+    assert np.all(gain > 5.0), gain
