@@ -293,3 +293,163 @@ def animate_rollout(
     writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)
     anim.save(str(path), writer=writer, dpi=80)
     return path
+
+
+def _swarm_poses(poses) -> np.ndarray:
+    arr = np.asarray(poses)
+    if arr.ndim != 3 or arr.shape[-1] != 3:
+        raise ValueError(
+            f"swarm poses: expected (T, K, 3) x, y, heading per step and robot, got "
+            f"{arr.shape}"
+        )
+    return arr
+
+
+def _robot_colour(i: int) -> str:
+    return TRAJECTORY_COLOURS[i % len(TRAJECTORY_COLOURS)] if i < 5 else f"C{i % 10}"
+
+
+def _draw_body(ax, pose, radius, shade, edge, led=0.0, led_colour=1.0, zorder=7):
+    """A swarm robot: body filled with its grey shade, outline in its trajectory
+    colour, a heading tick, and a gold halo of its LED intensity when lit."""
+    from matplotlib.patches import Circle
+
+    x, y, h = (float(v) for v in pose[:3])
+    if led > 0:
+        ax.add_patch(
+            Circle(
+                (x, y),
+                1.45 * radius,
+                facecolor="gold",
+                edgecolor="none",
+                alpha=0.25 + 0.6 * float(np.clip(led, 0, 1)),
+                zorder=zorder - 1,
+            )
+        )
+    fill = shade if led <= 0 else (1 - led) * shade + led * led_colour
+    ax.add_patch(
+        Circle(
+            (x, y),
+            radius,
+            facecolor=_grey(fill),
+            edgecolor=edge,
+            lw=1.6,
+            zorder=zorder,
+        )
+    )
+    ax.plot(
+        [x, x + radius * np.cos(h)],
+        [y, y + radius * np.sin(h)],
+        color=edge,
+        lw=1.5,
+        zorder=zorder + 1,
+    )
+
+
+def plot_swarm(
+    arena,
+    poses,
+    *,
+    radius: float = 0.0275,
+    shade=0.5,
+    led=None,
+    led_colour=1.0,
+    title: str | None = None,
+    path: str | Path | None = None,
+    size: float = 6.0,
+):
+    """K robots' trajectories (poses (T, K, 3)), each in its own colour from a start
+    dot to its body at the last step (filled with its grey ``shade``, (K,) or a
+    scalar; a gold halo where ``led`` (K,) of the last step is lit). Saves a PNG to
+    ``path`` if given.
+
+    Returns:
+        the matplotlib ``Figure``.
+    """
+    arena = _check_arena(arena)
+    poses = _swarm_poses(poses)
+    k = poses.shape[1]
+    shades = np.broadcast_to(np.asarray(shade, np.float64), (k,))
+    leds = np.zeros(k) if led is None else np.broadcast_to(np.asarray(led), (k,))
+    led_colours = np.broadcast_to(np.asarray(led_colour, np.float64), (k,))
+    fig, ax = _new_figure(arena, size)
+    draw_arena(ax, arena)
+    for i in range(k):
+        colour = _robot_colour(i)
+        ax.plot(poses[:, i, 0], poses[:, i, 1], color=colour, lw=1.0, zorder=5)
+        ax.plot(poses[0, i, 0], poses[0, i, 1], "o", color=colour, ms=3, zorder=6)
+        _draw_body(ax, poses[-1, i], radius, shades[i], colour, leds[i], led_colours[i])
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=100)
+    return fig
+
+
+def animate_swarm(
+    arena,
+    poses,
+    path: str | Path,
+    *,
+    radius: float = 0.0275,
+    shade=0.5,
+    led=None,
+    led_colour=1.0,
+    fps: int = 10,
+    stride: int = 1,
+    trail: int = 30,
+    size: float = 5.0,
+) -> Path:
+    """Animate K robots (poses (T, K, 3); ``led`` (T, K) optional) to a GIF, each
+    robot with its colour, grey body and the last ``trail`` steps of its path."""
+    path = Path(path)
+    if path.suffix.lower() != ".gif":
+        raise ValueError(f"animate_swarm: path must end in .gif, got {path}")
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    arena = _check_arena(arena)
+    poses = _swarm_poses(poses)
+    n_steps, k = poses.shape[:2]
+    shades = np.broadcast_to(np.asarray(shade, np.float64), (k,))
+    leds = (
+        np.zeros((n_steps, k))
+        if led is None
+        else np.broadcast_to(np.asarray(led, np.float64), (n_steps, k))
+    )
+    led_colours = np.broadcast_to(np.asarray(led_colour, np.float64), (k,))
+    fig, ax = _new_figure(arena, size)
+    draw_arena(ax, arena)
+    frames = list(range(0, n_steps, max(1, stride)))
+    drawn: list = []
+
+    def update(frame):
+        for artist in drawn:
+            artist.remove()
+        drawn.clear()
+        before = set(ax.patches) | set(ax.lines)
+        lo = max(0, frame - trail)
+        for i in range(k):
+            colour = _robot_colour(i)
+            ax.plot(
+                poses[lo : frame + 1, i, 0],
+                poses[lo : frame + 1, i, 1],
+                color=colour,
+                lw=1.0,
+                zorder=5,
+            )
+            _draw_body(
+                ax,
+                poses[frame, i],
+                radius,
+                shades[i],
+                colour,
+                leds[frame, i],
+                led_colours[i],
+            )
+        drawn.extend((set(ax.patches) | set(ax.lines)) - before)
+        return drawn
+
+    anim = FuncAnimation(fig, update, frames=frames, blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=80)
+    return path

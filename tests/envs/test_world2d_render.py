@@ -66,3 +66,29 @@ def test_plot_rejects_batched_arena_and_bad_paths(rollout, tmp_path):
         plot_world_module.animate_rollout(
             params.arena, info.pose[:, :2], tmp_path / "a.gif"
         )
+
+
+def test_swarm_png_and_gif_draw_every_robot_in_its_colour(tmp_path):
+    arena = w2.make_arena(w2.box_walls(0, 0, 1, 1), bounds=(0, 0, 1, 1))
+    t = np.linspace(0, 1, 20)[:, None]
+    starts = np.array([[0.2, 0.2], [0.8, 0.2], [0.5, 0.8]])
+    xy = starts[None] + t[..., None] * (np.array([0.5, 0.5]) - starts)[None] * 0.7
+    poses = np.concatenate([xy, np.zeros((20, 3, 1))], axis=-1)
+    path = tmp_path / "swarm.png"
+    plot_world_module.plot_swarm(
+        arena, poses, radius=0.05, shade=[0.0, 0.5, 1.0], led=[0, 0, 1], path=path
+    )
+    with Image.open(path) as im:
+        rgb = np.asarray(im.convert("RGB")).astype(int)
+    # The first three trajectory colours (tab:blue, tab:orange, tab:green) and the
+    # black body of robot 0 and the gold LED halo of robot 2 are all on the picture.
+    for colour in ((31, 119, 180), (255, 127, 14), (44, 160, 44), (0, 0, 0)):
+        assert np.any(np.abs(rgb - colour).sum(-1) < 40), colour
+    assert np.any((rgb[..., 0] > 200) & (rgb[..., 1] > 180) & (rgb[..., 2] < 120))
+    gif = plot_world_module.animate_swarm(
+        arena, poses, tmp_path / "swarm.gif", radius=0.05, stride=5
+    )
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames == 4
+    with pytest.raises(ValueError, match=r"\(T, K, 3\)"):
+        plot_world_module.plot_swarm(arena, poses[:, 0])

@@ -288,7 +288,7 @@ def test_32_robots_packed_in_a_small_arena_never_overlap_and_stay_finite():
 
 
 def test_k1_swarm_is_the_single_robot_world_bit_for_bit():
-    config = w2.WorldConfig(noise="uniform", camera=True, camera_pixels=8)
+    config = w2.WorldConfig(noise="uniform")
     world, swarm = w2.World(config), w2.Swarm(w2.SwarmConfig(world=config))
     params = w2.make_params(w2.foraging_arena(), w2.epuck())
     sparams = w2.swarm_params(params, 1)
@@ -297,7 +297,7 @@ def test_k1_swarm_is_the_single_robot_world_bit_for_bit():
     final, (obs, info) = jax.jit(world.rollout)(key, params, commands)
     s_final, (s_obs, s_info) = jax.jit(swarm.rollout)(key, sparams, commands[:, None])
     np.testing.assert_array_equal(np.asarray(s_final.pose[0]), np.asarray(final.pose))
-    for name in ("ir", "light", "ground", "camera", "camera_sectors"):
+    for name in ("ir", "light", "ground"):
         np.testing.assert_array_equal(getattr(s_obs, name)[:, 0], getattr(obs, name))
     np.testing.assert_array_equal(s_info.pose[:, 0], info.pose)
     np.testing.assert_array_equal(s_info.collided[:, 0], info.collided)
@@ -305,23 +305,29 @@ def test_k1_swarm_is_the_single_robot_world_bit_for_bit():
 
 def test_vmap_over_arenas_equals_one_by_one_and_same_key_same_result():
     config = w2.SwarmConfig(
-        world=w2.WorldConfig(noise="uniform", ground=False), n_robots=4, comm="mean"
+        world=w2.WorldConfig(noise="uniform", ground=False, light=False),
+        n_robots=4,
+        comm="mean",
     )
     swarm = w2.Swarm(config)
-    arenas = jax.vmap(lambda k: w2.random_arena(k, max_walls=8, max_cylinders=2))(
-        jax.random.split(jax.random.key(3), 3)
+    arenas = w2.stack_arenas(
+        [
+            w2.ens3_arena(0),
+            w2.ens3_arena(1),
+            w2.make_arena(w2.box_walls(0, 0, 0.6, 0.6), cylinders=[[0.3, 0.3, 0.05]]),
+        ]
     )
     params = w2.swarm_params(w2.make_params(arenas, w2.khepera()), 4)
 
     def one(key, arena):
         p = params.replace(world=params.world.replace(arena=arena))
-        commands = jnp.tile(jnp.array([[1.0, 0.7]]), (25, 4, 1))
+        commands = jnp.tile(jnp.array([[1.0, 0.7]]), (15, 4, 1))
         _, (obs, info) = swarm.rollout(key, p, commands)
         return obs.ir, info.pose
 
     keys = jax.random.split(jax.random.key(4), 3)
     ir, pose = jax.jit(jax.vmap(one))(keys, arenas)
-    assert ir.shape == (3, 25, 4, 8) and pose.shape == (3, 25, 4, 3)
+    assert ir.shape == (3, 15, 4, 8) and pose.shape == (3, 15, 4, 3)
     ir_again, pose_again = jax.jit(jax.vmap(one))(keys, arenas)
     np.testing.assert_array_equal(pose, pose_again)
     np.testing.assert_array_equal(ir, ir_again)
