@@ -28,6 +28,22 @@ floats each way) and reads the per-robot CTRNN parameters (N^2 + N I + 2 N float
 memory every step; the shared arena stays in cache. Roofline fractions use these counts
 (H100 SXM: 67 TFLOP/s fp32 non-tensor, 3.35 TB/s HBM3); intermediates XLA may spill
 between fusions are not counted, so the real traffic is higher. CPU peaks: n/a.
+
+Swarm rows (``world2d.Swarm``): the same robots and controllers, K robots per arena
+(K = 1, 4, 16, 32) at an equal total number of robots (the population divided into
+arenas of K), each robot with its own CTRNN, all stepped together. On top of a single
+robot's step each robot pays for the K - 1 others:
+
+    IR rays vs other bodies   (22 + 4) S (K - 1)     (S = 8 rays, as cylinders)
+    pair contacts            ~90 (K - 1) per round   (two swept circle entries per pair;
+                                                      >= 1 round, 2+ when robots touch)
+
+so a robot-step costs a + b K and an arena-step K (a + b K): the robot-robot sensing
+and collisions are O(K^2) per arena, and robot-steps/s at a fixed total falls like
+1 / (a + b K) once b K dominates a (a ~ 9.4e3 flop, b ~ 300 flop with one contact
+round). LEDs, the camera and comm are off in these rows (each adds O(K) per robot).
+K = 1 runs the single-robot code (``Swarm`` delegates to ``World``), so its row must
+equal the plain row of the same population.
 """
 
 from __future__ import annotations
@@ -61,6 +77,8 @@ N_STEPS = 100
 S_IR, N_WALLS, N_CYL, S_LIGHT, N_LIGHTS = 8, 20, 8, 8, 2
 N_INPUTS = S_IR + S_LIGHT
 QUICK_POPS = (1024, 16384)
+SWARM_KS = (1, 4, 16, 32)
+SWARM_TOTAL = {True: 4096, False: 16384}  # robots in all, by --quick
 FULL_POPS = (1024, 16384, 65536, 262144, 1048576)
 PEAKS = {  # device_kind substring -> (fp32 non-tensor FLOP/s, memory B/s)
     "H100": (67e12, 3.35e12),
@@ -296,6 +314,76 @@ def numpy_rollouts(world_np: NumpyWorld, nets, poses, n_steps: int) -> np.ndarra
     return np.asarray(out)
 
 
+def make_swarm_rollout(swarm: w2.Swarm, n_steps: int = N_STEPS):
+    """One arena's closed-loop rollout of K robots, each with its own CTRNN
+    (params with a leading K axis) -> the K robots' distances travelled."""
+    k = swarm.n_robots
+
+    def one(key, nets, params):
+        k_reset, k_obs, k_run = jax.random.split(key, 3)
+        state = swarm.reset(k_reset, params)
+        obs = swarm.observe(k_obs, state, params)
+        net_step = jax.vmap(ctrnn_step)
+
+        def body(carry, kk):
+            s, y, inputs, dist = carry
+            y, command = net_step(nets, y, inputs)
+            s, obs, info = swarm.step(kk, s, command, params)
+            inputs = jnp.concatenate([obs.ir, obs.light], axis=-1)
+            return (s, y, inputs, dist + info.displacement), None
+
+        init = (
+            state,
+            jnp.zeros((k, N_NEURONS)),
+            jnp.concatenate([obs.ir, obs.light], axis=-1),
+            jnp.zeros((k,)),
+        )
+        (_, _, _, dist), _ = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+        return dist
+
+    return one
+
+
+def swarm_rows(report: Report, params, total: int, repeats: int, on_gpu: bool):
+    """Robot-steps/s at K = 1, 4, 16, 32 robots per arena, ``total`` robots in all."""
+    base = None
+    for k in SWARM_KS:
+        n_arenas = total // k
+        swarm = w2.Swarm(w2.SwarmConfig(world=CONFIG, n_robots=k))
+        sparams = w2.swarm_params(params, k)
+        rollout = jax.jit(jax.vmap(make_swarm_rollout(swarm), in_axes=(0, 0, None)))
+        nets = jax.tree_util.tree_map(
+            lambda v, n=n_arenas, kk=k: v.reshape((n, kk) + v.shape[1:]),
+            ctrnn_params(jax.random.key(k), total),
+        )
+        keys = jax.random.split(jax.random.key(k + 1), n_arenas)
+        _, seconds = time_call(
+            lambda r=rollout, kk=keys, n=nets, p=sparams: r(kk, n, p), repeats=repeats
+        )
+        rate = total * N_STEPS / seconds
+        base = rate if base is None else base
+        note = (
+            f"{n_arenas} arenas x {k} robots, {N_STEPS} steps; {rate / base:.2f}x K=1"
+        )
+        if not on_gpu:
+            cpu_s = cpu_seconds_per_call(
+                lambda r=rollout, kk=keys, n=nets, p=sparams: r(kk, n, p)
+            )
+            note += (
+                f"; {_cpu_count() * total * N_STEPS / cpu_s:.3g}/s from process CPU "
+                f"time x {_cpu_count()} cores ({cpu_load_note()})"
+            )
+        _add(
+            report,
+            Row(
+                f"swarm robot-steps/s K={k} robots per arena, {total} robots",
+                rate,
+                unit="robot-steps/s",
+                note=note,
+            ),
+        )
+
+
 def _roofline_note(rate: float) -> str:
     """Achieved flop and byte rates and, on a known GPU, their fraction of its peaks."""
     dev = jax.devices()[0]
@@ -320,6 +408,9 @@ def main(argv=None) -> Report:
     """Run the benchmark; returns the report (rows printed as they come)."""
     parser = arg_parser(__doc__.splitlines()[0])
     parser.add_argument("--pops", type=int, nargs="+", help="override populations")
+    parser.add_argument(
+        "--swarm-only", action="store_true", help="only the K-robots-per-arena rows"
+    )
     args = parser.parse_args(argv)
     pops = tuple(args.pops) if args.pops else (QUICK_POPS if args.quick else FULL_POPS)
     repeats = 2 if args.quick else 3
@@ -331,6 +422,23 @@ def main(argv=None) -> Report:
 
     world = w2.World(CONFIG)
     params = w2.make_params(bench_arena(), w2.khepera())
+    if args.swarm_only:
+        total = SWARM_TOTAL[bool(args.quick)]
+        rollout = jax.jit(jax.vmap(make_rollout(world), in_axes=(0, 0, None)))
+        nets = ctrnn_params(jax.random.key(total), total)
+        keys = jax.random.split(jax.random.key(total + 1), total)
+        _, seconds = time_call(lambda: rollout(keys, nets, params), repeats=repeats)
+        _add(
+            report,
+            Row(
+                f"robot-steps/s pop={total} (World, the K=1 peer)",
+                total * N_STEPS / seconds,
+                unit="robot-steps/s",
+            ),
+        )
+        swarm_rows(report, params, total, repeats, on_gpu)
+        finish(report, args.json)
+        return report
     one = make_rollout(world)
     rollout = jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
@@ -445,6 +553,7 @@ def main(argv=None) -> Report:
             note=f"{n_np} robots x {steps_np} steps, float32 vs float64",
         ),
     )
+    swarm_rows(report, params, SWARM_TOTAL[bool(args.quick)], repeats, on_gpu)
     finish(report, args.json)
     return report
 
