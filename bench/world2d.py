@@ -315,33 +315,44 @@ def numpy_rollouts(world_np: NumpyWorld, nets, poses, n_steps: int) -> np.ndarra
 
 
 def make_swarm_rollout(swarm: w2.Swarm, n_steps: int = N_STEPS):
-    """One arena's closed-loop rollout of K robots, each with its own CTRNN
-    (params with a leading K axis) -> the K robots' distances travelled."""
-    k = swarm.n_robots
+    """Closed-loop rollouts of A arenas of K robots, each robot with its own CTRNN.
 
-    def one(key, nets, params):
-        k_reset, k_obs, k_run = jax.random.split(key, 3)
-        state = swarm.reset(k_reset, params)
-        obs = swarm.observe(k_obs, state, params)
-        net_step = jax.vmap(ctrnn_step)
+    The world step is vmapped over arenas; the controllers run on the flat (A K)
+    robot axis (a CTRNN vmapped over K inside the arena vmap would lower its matvec to
+    a dot with two batch dimensions, far slower on CPU). Returns (A, K) distances.
+    """
+    k = swarm.n_robots
+    reset = jax.vmap(swarm.reset, in_axes=(0, None))
+    observe = jax.vmap(swarm.observe, in_axes=(0, 0, None))
+    step = jax.vmap(swarm.step, in_axes=(0, 0, 0, None))
+    net_step = jax.vmap(ctrnn_step)
+
+    def flat_inputs(obs):
+        return jnp.concatenate([obs.ir, obs.light], axis=-1).reshape(-1, N_INPUTS)
+
+    def rollout(keys, nets, params):
+        n_arenas = keys.shape[0]
+        split = jax.vmap(lambda kk: jax.random.split(kk, 3))(keys)
+        state = reset(split[:, 0], params)
+        obs = observe(split[:, 1], state, params)
 
         def body(carry, kk):
             s, y, inputs, dist = carry
             y, command = net_step(nets, y, inputs)
-            s, obs, info = swarm.step(kk, s, command, params)
-            inputs = jnp.concatenate([obs.ir, obs.light], axis=-1)
-            return (s, y, inputs, dist + info.displacement), None
+            s, obs, info = step(kk, s, command.reshape(n_arenas, k, 2), params)
+            return (s, y, flat_inputs(obs), dist + info.displacement), None
 
         init = (
             state,
-            jnp.zeros((k, N_NEURONS)),
-            jnp.concatenate([obs.ir, obs.light], axis=-1),
-            jnp.zeros((k,)),
+            jnp.zeros((n_arenas * k, N_NEURONS)),
+            flat_inputs(obs),
+            jnp.zeros((n_arenas, k)),
         )
-        (_, _, _, dist), _ = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+        run_keys = jax.vmap(lambda kk: jax.random.split(kk, n_steps))(split[:, 2])
+        (_, _, _, dist), _ = jax.lax.scan(body, init, jnp.swapaxes(run_keys, 0, 1))
         return dist
 
-    return one
+    return rollout
 
 
 def swarm_rows(report: Report, params, total: int, repeats: int, on_gpu: bool):
@@ -351,11 +362,8 @@ def swarm_rows(report: Report, params, total: int, repeats: int, on_gpu: bool):
         n_arenas = total // k
         swarm = w2.Swarm(w2.SwarmConfig(world=CONFIG, n_robots=k))
         sparams = w2.swarm_params(params, k)
-        rollout = jax.jit(jax.vmap(make_swarm_rollout(swarm), in_axes=(0, 0, None)))
-        nets = jax.tree_util.tree_map(
-            lambda v, n=n_arenas, kk=k: v.reshape((n, kk) + v.shape[1:]),
-            ctrnn_params(jax.random.key(k), total),
-        )
+        rollout = jax.jit(make_swarm_rollout(swarm))
+        nets = ctrnn_params(jax.random.key(k), total)
         keys = jax.random.split(jax.random.key(k + 1), n_arenas)
         _, seconds = time_call(
             lambda r=rollout, kk=keys, n=nets, p=sparams: r(kk, n, p), repeats=repeats

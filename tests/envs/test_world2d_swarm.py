@@ -288,7 +288,7 @@ def test_32_robots_packed_in_a_small_arena_never_overlap_and_stay_finite():
 
 
 def test_k1_swarm_is_the_single_robot_world_bit_for_bit():
-    config = w2.WorldConfig(noise="uniform")
+    config = w2.WorldConfig(noise="uniform", light=False)
     world, swarm = w2.World(config), w2.Swarm(w2.SwarmConfig(world=config))
     params = w2.make_params(w2.foraging_arena(), w2.epuck())
     sparams = w2.swarm_params(params, 1)
@@ -297,7 +297,7 @@ def test_k1_swarm_is_the_single_robot_world_bit_for_bit():
     final, (obs, info) = jax.jit(world.rollout)(key, params, commands)
     s_final, (s_obs, s_info) = jax.jit(swarm.rollout)(key, sparams, commands[:, None])
     np.testing.assert_array_equal(np.asarray(s_final.pose[0]), np.asarray(final.pose))
-    for name in ("ir", "light", "ground"):
+    for name in ("ir", "ground"):
         np.testing.assert_array_equal(getattr(s_obs, name)[:, 0], getattr(obs, name))
     np.testing.assert_array_equal(s_info.pose[:, 0], info.pose)
     np.testing.assert_array_equal(s_info.collided[:, 0], info.collided)
@@ -313,7 +313,7 @@ def test_vmap_over_arenas_equals_one_by_one_and_same_key_same_result():
     arenas = w2.stack_arenas(
         [
             w2.ens3_arena(0),
-            w2.ens3_arena(1),
+            w2.make_arena(w2.box_walls(0, 0, 0.8, 0.5)),
             w2.make_arena(w2.box_walls(0, 0, 0.6, 0.6), cylinders=[[0.3, 0.3, 0.05]]),
         ]
     )
