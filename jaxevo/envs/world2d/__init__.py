@@ -3,7 +3,8 @@
 Rebuilds, as pure vmappable JAX, the simulators papers 000-002 ran in C (Khepera
 Simulator, EvoRobot*): walls, cylinders, lights and floor zones as padded masked arrays;
 IR proximity (analytic rays or a Miglino et al. 1995-style lookup table), ambient
-light, floor and linear-camera sensors with noise; exact differential-drive kinematics
+light, floor and linear-camera sensors with noise, rangefinders and bumpers (Kheperax,
+Lehman & Stanley's mazes); exact differential-drive kinematics
 with tunnelling-free collisions. See ``world`` for the reset / step contract,
 ``params`` for the pytrees, ``sensors`` and ``motion`` for the models, ``arenas`` for
 the paper arenas.
@@ -22,10 +23,15 @@ from jaxevo.envs.world2d.arenas import (
     box_walls,
     ens3_arena,
     foraging_arena,
+    hard_maze_arena,
+    kheperax_arena,
     lightswitch_arena,
     make_world_arena,
+    maze_goal,
+    medium_maze_arena,
     random_arena,
     rl_arena,
+    trap_maze_arena,
 )
 from jaxevo.envs.world2d.params import (
     BLACK,
@@ -43,7 +49,14 @@ from jaxevo.envs.world2d.params import (
     pad_arena,
     stack_arenas,
 )
-from jaxevo.envs.world2d.robots import ROBOTS, epuck, khepera, make_robot
+from jaxevo.envs.world2d.robots import (
+    ROBOTS,
+    epuck,
+    khepera,
+    kheperax_robot,
+    make_robot,
+    maze_robot,
+)
 from jaxevo.envs.world2d.sensors import (
     ir_from_raw,
     ir_response,
@@ -84,10 +97,13 @@ __all__ = [
     "ens3_arena",
     "epuck",
     "foraging_arena",
+    "hard_maze_arena",
     "ir_from_raw",
     "ir_response",
     "ir_to_raw",
     "khepera",
+    "kheperax_arena",
+    "kheperax_robot",
     "light_from_raw",
     "light_to_raw",
     "lightswitch_arena",
@@ -96,6 +112,9 @@ __all__ = [
     "make_params",
     "make_robot",
     "make_world_arena",
+    "maze_goal",
+    "maze_robot",
+    "medium_maze_arena",
     "observe",
     "pad_arena",
     "random_arena",
@@ -104,5 +123,6 @@ __all__ = [
     "sensor_params",
     "sensor_rays",
     "stack_arenas",
+    "trap_maze_arena",
     "step",
 ]

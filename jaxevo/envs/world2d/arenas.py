@@ -20,6 +20,13 @@ Units are metres. The papers give no coordinates; every layout below is
   the light, black switch area under the stripe, light off at start; with a ``key`` the
   switch (with its stripe) and the light (with its grey area) are placed at random
   along the walls without overlap (paper 002's spatial test).
+* Mazes (``jaxevo_tasks.maze``): ``kheperax_arena("standard")`` is Kheperax's unit
+  maze (its wall segments as published in its ``maze_maps.py``, plus the 4 borders),
+  start (0.15, 0.15) facing +y; ``hard_maze_arena()`` / ``medium_maze_arena()`` are
+  Lehman & Stanley's (2011) hard and medium maps (their maze files' segments, in map
+  units / 100, i.e. metres for 1 unit = 1 cm, y flipped so the map's top is up); the
+  goals are returned by ``maze_goal(name)``; ``trap_maze_arena()`` is a small deceptive
+  maze of our own (a cup-shaped trap between the start and the goal).
 * ``random_arena(key)``: a box with random interior walls, cylinders, shades, lights and
   floor zones, every count random up to static maxima (vmappable over keys).
 """
@@ -438,17 +445,153 @@ def random_arena(
     )
 
 
+# Kheperax's "standard" maze (kheperax/envs/maze_maps.py): interior segments; the
+# unit-square borders are added by the arena builder.
+KHEPERAX_STANDARD = (
+    (0.25, 0.25, 0.25, 0.75),
+    (0.14, 0.45, 0.0, 0.65),
+    (0.25, 0.75, 0.0, 0.8),
+    (0.25, 0.75, 0.66, 0.875),
+    (0.355, 0.0, 0.525, 0.185),
+    (0.25, 0.5, 0.75, 0.215),
+    (1.0, 0.25, 0.435, 0.55),
+    (0.0, 0.8, 0.0, 1.0),
+    (0.355, 0.0, 1.0, 0.0),
+)
+KHEPERAX_START = (0.15, 0.15, np.pi / 2)
+KHEPERAX_TARGET = (0.15, 0.9, 0.05)  # x, y, radius of the target tasks' goal
+
+# Lehman & Stanley (2011) maze files, in map units (y down): borders, then walls;
+# start (x, y, heading deg) and goal (x, y).
+_LS_MAZES = {
+    "hard": {
+        "walls": (
+            (5, 5, 5, 200),
+            (5, 200, 200, 200),
+            (200, 200, 200, 5),
+            (200, 5, 5, 5),
+            (5, 49, 57, 53),
+            (56, 54, 56, 157),
+            (57, 106, 158, 162),
+            (77, 200, 108, 164),
+            (5, 80, 33, 121),
+            (200, 146, 87, 91),
+            (56, 55, 133, 30),
+        ),
+        "start": (36, 184, 0.0),
+        "goal": (31, 20),
+        "height": 205,
+    },
+    "medium": {
+        "walls": (
+            (5, 5, 295, 5),
+            (295, 5, 295, 135),
+            (295, 135, 5, 135),
+            (5, 135, 5, 5),
+            (241, 135, 58, 65),
+            (114, 5, 73, 42),
+            (130, 91, 107, 46),
+            (196, 5, 139, 51),
+            (219, 125, 182, 63),
+            (267, 5, 214, 63),
+            (271, 135, 237, 88),
+        ),
+        "start": (30, 22, 0.0),
+        "goal": (270, 100),
+        "height": 140,
+    },
+}
+LS_UNIT = 0.01  # m per map unit
+
+# The small deceptive maze: a cup opening towards the start lies between the start
+# and the goal, so the straight line to the goal (what -distance rewards) ends in it.
+TRAP_WALLS = (
+    (0.2, 0.55, 0.8, 0.55),
+    (0.2, 0.55, 0.2, 0.35),
+    (0.8, 0.55, 0.8, 0.35),
+)
+TRAP_START = (0.5, 0.15, np.pi / 2)
+TRAP_GOAL = (0.5, 0.85)
+
+
+def _fixed_start(x: float, y: float, heading: float):
+    return {"start_region": (x, y, x, y), "start_heading": (heading, heading)}
+
+
+def kheperax_arena(name: str = "standard") -> Arena:
+    """Kheperax's standard maze in the unit square, start (0.15, 0.15) facing +y."""
+    if name != "standard":
+        raise ValueError(f"kheperax_arena: name={name!r}; only 'standard' is built in")
+    walls = [list(w) for w in KHEPERAX_STANDARD] + box_walls(0.0, 0.0, 1.0, 1.0)
+    return make_arena(
+        walls, bounds=(0.0, 0.0, 1.0, 1.0), **_fixed_start(*KHEPERAX_START)
+    )
+
+
+def _ls_point(maze, x, y):
+    return LS_UNIT * x, LS_UNIT * (maze["height"] - y)
+
+
+def _ls_arena(name: str) -> Arena:
+    maze = _LS_MAZES[name]
+    walls = [
+        [*_ls_point(maze, w[0], w[1]), *_ls_point(maze, w[2], w[3])]
+        for w in maze["walls"]
+    ]
+    sx, sy = _ls_point(maze, *maze["start"][:2])
+    # Map heading (deg, y down) -> world heading (rad, y up).
+    heading = -np.deg2rad(maze["start"][2])
+    x0, y0 = _ls_point(maze, 5, maze["height"] - 5)
+    x1, y1 = _ls_point(maze, max(w[2] for w in maze["walls"][:4]), 5)
+    return make_arena(walls, bounds=(x0, y0, x1, y1), **_fixed_start(sx, sy, heading))
+
+
+def hard_maze_arena() -> Arena:
+    """Lehman & Stanley's hard maze (1.95 m square; start bottom left facing +x)."""
+    return _ls_arena("hard")
+
+
+def medium_maze_arena() -> Arena:
+    """Lehman & Stanley's medium maze (2.9 m x 1.3 m)."""
+    return _ls_arena("medium")
+
+
+def trap_maze_arena() -> Arena:
+    """The small deceptive maze: a unit box with a cup-shaped trap facing the start."""
+    walls = [list(w) for w in TRAP_WALLS] + box_walls(0.0, 0.0, 1.0, 1.0)
+    return make_arena(walls, bounds=(0.0, 0.0, 1.0, 1.0), **_fixed_start(*TRAP_START))
+
+
+def maze_goal(name: str) -> tuple[float, float]:
+    """Goal (x, y) in metres of a maze: ``"hard"``, ``"medium"``, ``"kheperax"``,
+    ``"trap"``."""
+    if name in _LS_MAZES:
+        return _ls_point(_LS_MAZES[name], *_LS_MAZES[name]["goal"])
+    if name == "kheperax":
+        return KHEPERAX_TARGET[:2]
+    if name == "trap":
+        return TRAP_GOAL
+    raise ValueError(
+        f"maze_goal: unknown maze {name!r}; choose hard, medium, kheperax or trap"
+    )
+
+
 ARENAS = {
     "ens3": ens3_arena,
     "foraging": foraging_arena,
     "rl": rl_arena,
     "lightswitch": lightswitch_arena,
+    "kheperax": kheperax_arena,
+    "hard-maze": hard_maze_arena,
+    "medium-maze": medium_maze_arena,
+    "trap-maze": trap_maze_arena,
 }
 
 
 def make_world_arena(name: str, **kwargs) -> Arena:
     """A paper arena by name: ``"ens3"`` (give ``level``), ``"foraging"``, ``"rl"``,
-    ``"lightswitch"``."""
+    ``"lightswitch"``, and the mazes ``"kheperax"``, ``"hard-maze"``,
+    ``"medium-maze"``, ``"trap-maze"``."""
     if name not in ARENAS:
         raise ValueError(f"unknown arena {name!r}: choose one of {sorted(ARENAS)}")
     return ARENAS[name](**kwargs)

@@ -117,6 +117,9 @@ class Robot:
         light_directions: (S,) ambient light sensor direction angles.
         ground_offsets: (G, 2) floor sensor offsets in the robot frame (forward, left).
         camera_fov: () linear camera field of view (rad), centred on the forward axis.
+        range_angles: (R,) rangefinder (distance laser) direction angles; the rays
+            start at the robot centre (Kheperax's lasers, Lehman & Stanley's
+            rangefinders).
     """
 
     radius: jax.Array
@@ -129,6 +132,7 @@ class Robot:
     light_directions: jax.Array
     ground_offsets: jax.Array
     camera_fov: jax.Array
+    range_angles: jax.Array
 
 
 @struct.dataclass
@@ -146,6 +150,9 @@ class SensorParams:
         camera_range: camera ray length (m); pixels that hit nothing read the background.
         camera_background: pixel value when a ray hits nothing.
         noise_level: noise amplitude (uniform half-width or Gaussian sigma), e.g. 0.05.
+        range_max: rangefinder range (m); a ray that hits nothing closer reads it.
+        bumper_range: gap (m) between the body and a wall or cylinder within which a
+            bumper reads contact (the motion stops a body 1e-5 m short of contact).
     """
 
     ir_range: jax.Array
@@ -157,6 +164,8 @@ class SensorParams:
     camera_range: jax.Array
     camera_background: jax.Array
     noise_level: jax.Array
+    range_max: jax.Array
+    bumper_range: jax.Array
 
 
 @struct.dataclass
@@ -187,6 +196,8 @@ class WorldConfig:
         camera: compute the linear camera.
         camera_pixels: number of camera pixels.
         camera_sectors: number of sectors the pixels are averaged into.
+        rangefinder: compute the rangefinder distances (``Robot.range_angles``).
+        bumpers: compute the left / right bumper contacts.
         noise: ``"none"``, ``"uniform"`` or ``"gaussian"`` sensor noise.
         noise_mode: ``"relative"`` (x * (1 + level * xi)) or ``"additive"``
             (x + level * xi); the result is clipped to [0, 1].
@@ -207,6 +218,8 @@ class WorldConfig:
     camera: bool = False
     camera_pixels: int = 64
     camera_sectors: int = 3
+    rangefinder: bool = False
+    bumpers: bool = False
     noise: str = "none"
     noise_mode: str = "relative"
     line_motion: bool = False
@@ -265,7 +278,8 @@ class WorldState:
 
 @struct.dataclass
 class Obs:
-    """Sensor readings, each in [0, 1] (a disabled sensor gives shape (0,)).
+    """Sensor readings, in [0, 1] but ``range`` (a disabled sensor gives shape (0,),
+    disabled rangefinders or bumpers None).
 
     Attributes:
         ir: (8,) IR proximity, 0 = nothing within range, 1 = touching a white surface
@@ -275,6 +289,12 @@ class Obs:
         ground: (G,) floor grey level under each floor sensor (1 white, 0 black).
         camera: (n_pixels,) grey level seen by each pixel, pixel 0 leftmost.
         camera_sectors: (n_sectors,) mean of the pixels of each sector, left to right.
+        range: (R,) rangefinder distances in metres (not in [0, 1]), ``range_max``
+            where nothing is closer; never noisy.
+        bumper: (2,) left, right bumper: 1 touching, 0 free; never noisy.
+
+    ``range`` and ``bumper`` are None unless ``WorldConfig.rangefinder`` /
+    ``bumpers`` (and by default, for an ``Obs`` built by hand from the first five).
     """
 
     ir: jax.Array
@@ -282,6 +302,8 @@ class Obs:
     ground: jax.Array
     camera: jax.Array
     camera_sectors: jax.Array
+    range: jax.Array | None = None
+    bumper: jax.Array | None = None
 
 
 @struct.dataclass

@@ -24,7 +24,21 @@ e-puck (Mondada et al. 2009; GCtronic specification):
   right);
 * camera: modelled as a linear camera of 56 deg field of view.
 
-Both robots run at the papers' 100 ms control period.
+Both robots run at the papers' 100 ms control period. Their ``range_angles`` are
+Kheperax's three lasers (-45, 0, +45 deg), computed only with
+``WorldConfig(rangefinder=True)``.
+
+Maze robots (control period ``dt = 1``, one simulator step, speeds per step):
+
+* ``kheperax_robot()``: Kheperax's (Grillotti & Templier; fastsim, Mouret & Doncieux
+  2012) Khepera-like disk of radius 0.015 in a unit maze, wheel distance twice the
+  radius, wheel displacement at most 0.025 per step (``action_scale``), 3 lasers at
+  -45, 0, +45 deg from the centre (range 0.2 in ``sensor_params(range_max=...)``).
+* ``maze_robot()``: Lehman & Stanley's (2011) hard-maze robot in their map units
+  divided by 100 (1 unit = 1 cm): radius 8 units, 6 rangefinders at -90, -45, 0, 45,
+  90 and 180 deg (range 100 units), at most 3 units per step *(reconstructed: their
+  robot integrates forward and angular accelerations; here the outputs drive the two
+  wheels directly)*.
 """
 
 from __future__ import annotations
@@ -37,6 +51,8 @@ KHEPERA_IR_POSITIONS_DEG = (68.0, 43.0, 13.0, -13.0, -43.0, -68.0, -158.0, 158.0
 KHEPERA_IR_DIRECTIONS_DEG = (90.0, 45.0, 10.0, -10.0, -45.0, -90.0, 180.0, 180.0)
 EPUCK_IR_POSITIONS_DEG = (-17.4, -48.5, -90.0, -149.0, 149.0, 90.0, 48.5, 17.4)
 EPUCK_IR_DIRECTIONS_DEG = (-18.0, -45.0, -90.0, -142.0, 142.0, 90.0, 45.0, 18.0)
+KHEPERAX_LASERS_DEG = (-45.0, 0.0, 45.0)
+MAZE_RANGEFINDERS_DEG = (-90.0, -45.0, 0.0, 45.0, 90.0, 180.0)
 
 
 def _deg(values) -> np.ndarray:
@@ -57,6 +73,7 @@ def khepera(*, max_speed: float = 0.08, dt: float = 0.1) -> Robot:
         light_directions=_f32(_deg(KHEPERA_IR_DIRECTIONS_DEG)),
         ground_offsets=_f32([[0.0, 0.0]]),
         camera_fov=_f32(np.deg2rad(36.0)),
+        range_angles=_f32(_deg(KHEPERAX_LASERS_DEG)),
     )
 
 
@@ -73,14 +90,38 @@ def epuck(*, max_speed: float = 0.129, dt: float = 0.1) -> Robot:
         light_directions=_f32(_deg(EPUCK_IR_DIRECTIONS_DEG)),
         ground_offsets=_f32([[0.03, 0.01], [0.03, 0.0], [0.03, -0.01]]),
         camera_fov=_f32(np.deg2rad(56.0)),
+        range_angles=_f32(_deg(KHEPERAX_LASERS_DEG)),
     )
 
 
-ROBOTS = {"khepera": khepera, "epuck": epuck}
+def _maze_robot(radius, wheel_base, max_speed, range_deg, dt) -> Robot:
+    return khepera(max_speed=max_speed, dt=dt).replace(
+        radius=_f32(radius),
+        wheel_base=_f32(wheel_base),
+        range_angles=_f32(_deg(range_deg)),
+    )
+
+
+def kheperax_robot(*, max_speed: float = 0.025, dt: float = 1.0) -> Robot:
+    """Kheperax's disk robot: radius 0.015, wheel distance 0.03, 3 lasers."""
+    return _maze_robot(0.015, 0.03, max_speed, KHEPERAX_LASERS_DEG, dt)
+
+
+def maze_robot(*, max_speed: float = 0.03, dt: float = 1.0) -> Robot:
+    """Lehman & Stanley's hard-maze robot (cm units): radius 0.08, 6 rangefinders."""
+    return _maze_robot(0.08, 0.16, max_speed, MAZE_RANGEFINDERS_DEG, dt)
+
+
+ROBOTS = {
+    "khepera": khepera,
+    "epuck": epuck,
+    "kheperax": kheperax_robot,
+    "maze": maze_robot,
+}
 
 
 def make_robot(name: str, **overrides) -> Robot:
-    """A robot preset by name (``"khepera"`` or ``"epuck"``)."""
+    """A robot preset by name (``"khepera"``, ``"epuck"``, ``"kheperax"``, ``"maze"``)."""
     if name not in ROBOTS:
         raise ValueError(f"unknown robot {name!r}: choose one of {sorted(ROBOTS)}")
     return ROBOTS[name](**overrides)

@@ -39,6 +39,18 @@ each a ray from the robot centre returning the shade of what it hits (a black st
 a wall is a wall segment of shade ~0); sectors average consecutive pixels
 (64 pixels / 3 sectors: 22, 21, 21).
 
+Rangefinders (Kheperax's lasers, Lehman & Stanley's 2011 rangefinders): one ray per
+``Robot.range_angles`` entry from the robot centre; the reading is the distance to the
+nearest wall or cylinder, ``range_max`` if nothing is closer (in metres, relative
+error < 3.1e-5 from ``geometry.nearest_hit``'s packing).
+
+Bumpers (Kheperax): the nearest point of each wall or cylinder, seen from the centre at
+angle a off the heading and at gap g from the body; the left bumper reads 1 when some
+element has 0 <= a < 90 deg and g < ``bumper_range``, the right one when
+-90 < a <= 0 deg (an element dead ahead touches both), else 0. Kheperax tests the
+centre distance against the radius; the world stops a body 1e-5 m short of contact, so
+a small ``bumper_range`` (1 mm) counts that as touching.
+
 Noise (paper 002: "5% uniform noise to every value"): every output value gets its own
 draw xi, uniform in [-1, 1] or standard normal, as ``x * (1 + level * xi)``
 ("relative") or ``x + level * xi`` ("additive"), then clipped to [0, 1].
@@ -296,6 +308,39 @@ def camera(
     pixels = jnp.where(t <= sensors.camera_range, shade, sensors.camera_background)
     onehot, count = sector_matrix(n_pixels, n_sectors)
     return pixels, (pixels @ jnp.asarray(onehot)) / jnp.asarray(count)
+
+
+def rangefinder(x, y, heading, arena, robot, sensors, unroll_max: int = UNROLL_MAX):
+    """Rangefinder distances (R,) from the centre along ``robot.range_angles``."""
+    angles = heading + robot.range_angles
+    n = angles.shape[0]
+    ox, oy = jnp.full((n,), x), jnp.full((n,), y)
+    t, _ = cast_rays(ox, oy, jnp.cos(angles), jnp.sin(angles), arena, unroll_max)
+    return jnp.minimum(t, sensors.range_max)
+
+
+def bumpers(x, y, heading, arena, robot, sensors):
+    """Left and right bumper contacts (2,) in {0, 1}."""
+    cos_h, sin_h = jnp.cos(heading), jnp.sin(heading)
+    ax, ay = arena.walls[:, 0], arena.walls[:, 1]
+    ex, ey = arena.walls[:, 2] - ax, arena.walls[:, 3] - ay
+    rx, ry = x - ax, y - ay
+    u = jnp.clip((rx * ex + ry * ey) / jnp.maximum(ex * ex + ey * ey, 1e-20), 0.0, 1.0)
+    wx, wy = ax + u * ex - x, ay + u * ey - y
+    w_gap = jnp.sqrt(wx * wx + wy * wy) - robot.radius
+    cx, cy = arena.cylinders[:, 0] - x, arena.cylinders[:, 1] - y
+    c_dist = jnp.sqrt(cx * cx + cy * cy)
+    c_gap = c_dist - arena.cylinders[:, 2] - robot.radius
+    vx = jnp.concatenate([wx, cx])
+    vy = jnp.concatenate([wy, cy])
+    gap = jnp.concatenate([w_gap, c_gap])
+    on = jnp.concatenate([arena.wall_mask, arena.cylinder_mask])
+    forward = vx * cos_h + vy * sin_h
+    left = -vx * sin_h + vy * cos_h
+    touch = on & (gap < sensors.bumper_range) & (forward > 0.0)
+    hit_left = jnp.any(touch & (left >= 0.0))
+    hit_right = jnp.any(touch & (left <= 0.0))
+    return jnp.stack([hit_left, hit_right]).astype(jnp.float32)
 
 
 def add_noise(key, values, level, kind: str, mode: str):

@@ -57,10 +57,17 @@ def sensor_params(
     camera_range: float = 10.0,
     camera_background: float = 0.0,
     noise_level: float = 0.05,
+    range_max: float = 0.2,
+    bumper_range: float = 1e-3,
 ) -> SensorParams:
     """Sensor numbers with the defaults documented in ``sensors`` (5 cm IR range)."""
     if ir_range <= 0 or ir_d0 <= 0 or light_range <= 0 or light_d0 <= 0:
         raise ValueError("sensor_params: ranges and d0 softness values must be > 0")
+    if not (range_max > 0 and bumper_range >= 0):
+        raise ValueError(
+            f"sensor_params: need range_max > 0 and bumper_range >= 0, got "
+            f"{range_max}, {bumper_range}"
+        )
     table = S.make_ir_table(ir_range, ir_d0) if ir_table is None else ir_table
     table = jnp.asarray(table, jnp.float32)
     if table.ndim != 2 or min(table.shape) < 2:
@@ -77,6 +84,8 @@ def sensor_params(
         camera_range=_f32(camera_range),
         camera_background=_f32(camera_background),
         noise_level=_f32(noise_level),
+        range_max=_f32(range_max),
+        bumper_range=_f32(bumper_range),
     )
 
 
@@ -160,6 +169,14 @@ def observe(
     else:
         pixels, sectors = empty, empty
     parts = [ir, light, floor, pixels, sectors]
+    # Disabled rangefinders / bumpers are None (no leaf): the Obs pytree of the
+    # other sensors is unchanged.
+    ranges = (
+        S.rangefinder(x, y, h, arena, robot, sp, config.unroll_max)
+        if config.rangefinder
+        else None
+    )
+    bumper = S.bumpers(x, y, h, arena, robot, sp) if config.bumpers else None
     if config.noise != "none":
         # One draw for every value (cheaper to compile and run than one per sensor).
         noisy = S.add_noise(
@@ -167,7 +184,7 @@ def observe(
         )
         splits = np.cumsum([p.shape[0] for p in parts])[:-1].tolist()
         parts = jnp.split(noisy, splits)
-    return Obs(*parts)
+    return Obs(*parts, ranges, bumper)
 
 
 @functools.partial(jax.jit, static_argnames="config")
@@ -239,8 +256,9 @@ def step(
 def sensor_rays(
     state: WorldState, params: WorldParams, config: WorldConfig = DEFAULT_CONFIG
 ):
-    """Segments (n, 4) x0, y0, x1, y1 of the IR rays (to the hit or the IR range) and of
-    the camera pixel rays (to the hit or the camera range), for drawing."""
+    """Segments (n, 4) x0, y0, x1, y1 of the IR rays (to the hit or the IR range), of
+    the camera pixel rays (to the hit or the camera range) and of the rangefinder rays
+    (to the hit or ``range_max``), for drawing."""
     arena, robot, sp = params.arena, params.robot, params.sensors
     px, py, ux, uy = S.ir_ray_geometry(
         state.x, state.y, state.heading, robot, sp, config.ir_rays
@@ -255,7 +273,14 @@ def sensor_rays(
     tc, _ = S.cast_rays(ox, oy, cx, cy, arena)
     tc = jnp.minimum(tc, sp.camera_range)
     cam = jnp.stack([ox, oy, ox + tc * cx, oy + tc * cy], axis=-1)
-    return {"ir": ir, "camera": cam}
+    d = S.rangefinder(state.x, state.y, state.heading, arena, robot, sp)
+    angles = state.heading + robot.range_angles
+    n = robot.range_angles.shape[0]
+    ox, oy = jnp.full((n,), state.x), jnp.full((n,), state.y)
+    rng = jnp.stack(
+        [ox, oy, ox + d * jnp.cos(angles), oy + d * jnp.sin(angles)], axis=-1
+    )
+    return {"ir": ir, "camera": cam, "range": rng}
 
 
 @dataclass(frozen=True)
