@@ -45,6 +45,13 @@ Choices the paper does not give *(reconstructed)*, all settable:
   100, best 20 % x 5 copies, one elite, Gaussian mutation (EvoRobot*'s selection);
   ``--quick``: population 40, 15 generations, 2 trials of 400 steps.
 
+``EvalResult.descriptor`` (quality-diversity strategies; the fitness does not use it):
+the fraction of steps on food and the fraction of steps near a light (highest light
+reading above ``LIGHT_THRESHOLD``), over all trials. ``foraging-mo`` is the
+feed-forward task with the three terms of eq. 1 (motion, light, food; each summed over
+the steps, averaged over the trials, maximised) as separate ``objectives`` for
+NSGA-II; its fitness stays their sum.
+
 The per-generation test (``generation_test``) runs the best individual and
 ``n_random`` random members of the population ``n_trials`` = 5 times each and
 classifies the best one's behaviour (``jaxevo.analysis.behaviour``); the runner only
@@ -214,6 +221,8 @@ class Foraging(Task):
     pop_size = 100
     seeds = 1
     quick = {"generations": 15, "pop_size": 40, "n_steps": 400, "n_trials": 2}
+    descriptor_low = (0.0, 0.0)
+    descriptor_high = (1.0, 1.0)
 
     def __post_init__(self):
         check_int_fields(self, ("n_steps", "n_trials"))
@@ -374,11 +383,19 @@ class Foraging(Task):
             k: jnp.mean(jnp.sum(rec[k], axis=-1)) for k in ("motion", "light", "food")
         }
         fitness = terms["motion"] + terms["light"] + terms["food"]
+        near_light = (rec["max_light"] > LIGHT_THRESHOLD).astype(jnp.float32)
         return EvalResult(
             fitness=jnp.where(jnp.isfinite(fitness), fitness, -jnp.inf),
             terms=terms,
             network_size=self.network_size(genome, params),
+            descriptor=jnp.stack([jnp.mean(rec["on_food"]), jnp.mean(near_light)]),
+            objectives=self.objectives(terms),
         )
+
+    def objectives(self, terms) -> jax.Array | None:
+        """Separate objectives (None: single-objective; ``foraging-mo`` sets them)."""
+        del terms
+        return None
 
     def rollout(self, key, genome, params) -> dict[str, jax.Array]:
         """The first trial of an evaluation with this key (same start pose)."""
@@ -603,13 +620,39 @@ class GenerationTest:
         )
 
 
+@dataclasses.dataclass(frozen=True)
+class ForagingMO(ForagingFeedforward):
+    """Multi-objective foraging: motion, light avoidance and food as 3 objectives."""
+
+    name = "foraging-mo"
+    description = (
+        "paper 001 foraging, feed-forward 14-4-2, its three terms (speed, light "
+        "avoidance, food) as separate objectives (NSGA-II)"
+    )
+    strategy = "nsga2"
+    strategy_options = {}
+    strategy_params = {}
+    quick = {"generations": 15, "pop_size": 40, "n_steps": 200, "n_trials": 1}
+
+    @property
+    def objective_reference(self) -> tuple[float, float, float]:
+        """Hypervolume reference below every objective's range: motion >= 0,
+        light >= -0.5 per step, food >= 0."""
+        return (-1.0, -0.5 * self.n_steps - 1.0, -1.0)
+
+    def objectives(self, terms) -> jax.Array:
+        return jnp.stack([terms["motion"], terms["light"], terms["food"]])
+
+
 FORAGING_FEEDFORWARD = ForagingFeedforward()
 FORAGING_RECURRENT = ForagingRecurrent()
+FORAGING_MO = ForagingMO()
 if (
     __name__ != "__main__"
 ):  # ``python -m jaxevo_tasks.foraging`` registers the package's copy
     register(FORAGING_FEEDFORWARD)
     register(FORAGING_RECURRENT)
+    register(FORAGING_MO)
 
 
 # ------------------------------------------------------------- reproduction script

@@ -46,6 +46,9 @@ Setup here (choices the paper leaves open or lost to the damaged scan, all setta
   30 generations, 300-step evaluations (about a minute on 2 CPU cores).
 
 ``network_size`` counts the evolvable connections with ``|w| > active_threshold``.
+``EvalResult.descriptor`` (for quality-diversity strategies, e.g. ``--strategy
+map-elites``; the fitness does not use it): the mean left and right wheel commands over
+every step of every trial, mapped from [-1, 1] to [0, 1].
 The shared pieces (``Policy``, ``GenomeMap``, net builders, the replay drawing) are
 reused by the foraging tasks (``jaxevo_tasks.foraging``).
 """
@@ -303,6 +306,8 @@ class ObstacleAvoidance(Task):
     pop_size = 60
     seeds = 1
     quick = {"generations": 30, "pop_size": 48, "n_steps": 300, "n_trials": 2}
+    descriptor_low = (0.0, 0.0)
+    descriptor_high = (1.0, 1.0)
 
     def __post_init__(self):
         check_int_fields(self, ("n_steps", "n_trials", "ir_rays"))
@@ -479,15 +484,18 @@ class ObstacleAvoidance(Task):
         }
         out = {k: jnp.mean(v) for k, v in out.items()}
         out["fitness"] = out["forward"] + out["turning"]
+        out["mean_command"] = jnp.mean(rec["command"], axis=(0, 1))
         return out
 
     def evaluate(self, key, genome, params) -> EvalResult:
         scores = self.score(key, self.policy(genome), params)
         fitness = scores.pop("fitness")
+        mean_command = scores.pop("mean_command")
         return EvalResult(
             fitness=jnp.where(jnp.isfinite(fitness), fitness, -jnp.inf),
             terms=scores,
             network_size=self.network_size(genome, params),
+            descriptor=0.5 * (mean_command + 1.0),
         )
 
     def rollout(self, key, genome, params) -> dict[str, jax.Array]:
