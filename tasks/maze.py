@@ -61,9 +61,12 @@ rate over replications; see ``experiment``).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import jax
@@ -668,11 +671,11 @@ KheperaxMazePnn = _variant("pnn", 4, "a plastic net (Hebb rules, paper 002)")
 KheperaxMazeSpiking = _variant("spiking", 4, "an 8-neuron Izhikevich spiking net")
 KheperaxMazeGraph = _variant("graph", 8, "an evolving graph (structure + weights)")
 
-HARD_MAZE = register(HardMaze())
-TRAP_MAZE = register(TrapMaze())
-KHEPERAX_MAZE = register(KheperaxMaze())
+HARD_MAZE = HardMaze()
+TRAP_MAZE = TrapMaze()
+KHEPERAX_MAZE = KheperaxMaze()
 KHEPERAX_VARIANTS = {
-    cls.controller: register(cls())
+    cls.controller: cls()
     for cls in (
         KheperaxMazeCtrnn,
         KheperaxMazePnn,
@@ -680,3 +683,104 @@ KHEPERAX_VARIANTS = {
         KheperaxMazeGraph,
     )
 }
+if (
+    __name__ != "__main__"
+):  # ``python -m jaxevo_tasks.maze`` registers the package's copy
+    for _task in (HARD_MAZE, TRAP_MAZE, KHEPERAX_MAZE, *KHEPERAX_VARIANTS.values()):
+        register(_task)
+
+
+# ------------------------------------------------------------ the classic experiment
+
+#: GA settings shared by the fitness arm and novelty search's base GA: truncation
+#: selection of the best 20 %, one elite, every gene mutated with sigma 0.1.
+ARM_OVERRIDES = {
+    "ga": {"strategy.mutation_rate": 1.0, "strategy.mutation_sigma": 0.1},
+    "novelty": {},
+}
+
+
+def experiment(
+    task: str | MazeTask = "hard-maze",
+    *,
+    seeds: int = 10,
+    generations: int | None = None,
+    pop_size: int | None = None,
+    seed: int = 0,
+    out: str | Path | None = None,
+    quick: bool = False,
+    arms: Sequence[str] = ("ga", "novelty"),
+) -> dict[str, Any]:
+    """Lehman & Stanley's comparison: objective fitness (GA) vs novelty search.
+
+    Each arm evolves ``seeds`` replications in one call (a vmapped axis), with a run
+    directory ``out/<arm>`` when ``out`` is given. Returns per arm the success rate
+    (replications with an individual that reached the goal in any generation), the
+    first generation that did per replication (-1: never), the final best distance
+    per replication and the wall time.
+    """
+    from jaxevo.runner import evolve
+
+    summary: dict[str, Any] = {}
+    for arm in arms:
+        if arm not in ARM_OVERRIDES:
+            raise ValueError(f"unknown arm {arm!r}; choose ga or novelty")
+        result = evolve(
+            task,
+            out=None if out is None else Path(out) / arm,
+            strategy=arm,
+            seeds=seeds,
+            seed=seed,
+            generations=generations,
+            pop_size=pop_size,
+            quick=quick,
+            overrides=ARM_OVERRIDES[arm],
+        )
+        solved = np.asarray(result.metrics["term_solved"])[:, 0, :] > 0.5  # (G, R)
+        first = np.where(solved.any(0), np.argmax(solved, axis=0), -1)
+        distance = np.asarray(result.metrics["term_distance"])[:, 0, :]
+        summary[arm] = {
+            "success_rate": float(solved.any(0).mean()),
+            "first_solved_generation": first.tolist(),
+            "best_distance": distance.min(0).tolist(),
+            "wall_s": result.wall_s,
+        }
+    if out is not None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "experiment.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m jaxevo_tasks.maze [--task hard-maze] [--seeds R] [--out DIR]``:
+    fitness vs novelty search, success rate over replications."""
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--task", default="hard-maze")
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--generations", type=int)
+    parser.add_argument("--pop", type=int)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out", help="write run directories <out>/ga, <out>/novelty")
+    args = parser.parse_args(argv)
+    summary = experiment(
+        args.task,
+        seeds=args.seeds,
+        seed=args.seed,
+        generations=args.generations,
+        pop_size=args.pop,
+        quick=args.quick,
+        out=args.out,
+    )
+    for arm, row in summary.items():
+        print(
+            f"{args.task} {arm}: success {row['success_rate']:.2f} over {args.seeds} "
+            f"replications, first solved {row['first_solved_generation']}, "
+            f"wall {row['wall_s']:.1f} s"
+        )
+
+
+if __name__ == "__main__":
+    import jaxevo_tasks.maze
+
+    jaxevo_tasks.maze.main()
