@@ -3,7 +3,8 @@
 Usage::
 
     python bench/run_all.py [--quick] [--only nets,strategies] [--out DIR]
-        [--neat-gpu-path DIR] [--tensorneat-path DIR] [--max-seconds S]
+        [--neat-gpu-path DIR] [--tensorneat-path DIR] [--peer-python PY]
+        [--max-seconds S]
 
 Each benchmark module exposes ``main(argv) -> Report``; a failing benchmark is reported
 as a row with its error and does not stop the others. With ``--out``, every report is
@@ -29,9 +30,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.common import Report, Row, device_name  # noqa: E402
 
-BENCHES = ("nets", "strategies", "world2d", "topology", "organisms", "paper002_full")
+BENCHES = (
+    "nets",
+    "strategies",
+    "world2d",
+    "topology",
+    "organisms",
+    "paper002_full",
+    "qd",
+)
 # Extra flags that only some benchmarks take.
-PATH_FLAGS = {"nets": "--neat-gpu-path", "topology": "--tensorneat-path"}
+PATH_FLAGS = {
+    "nets": "--neat-gpu-path",
+    "topology": "--tensorneat-path",
+    "qd": "--peer-python",
+}
 
 
 def _ratio(row: Row) -> str:
@@ -68,6 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None)
     parser.add_argument("--neat-gpu-path", default=None)
     parser.add_argument("--tensorneat-path", default=None)
+    parser.add_argument(
+        "--peer-python", default=None, help="Python with qdax + kheperax (bench qd)"
+    )
     parser.add_argument(
         "--max-seconds",
         type=float,
