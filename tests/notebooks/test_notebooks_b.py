@@ -1,4 +1,4 @@
-"""Notebooks 04-07 run top to bottom in small mode (see ``helpers``)."""
+"""Notebooks 04-08 run top to bottom in small mode (see ``helpers``)."""
 
 import pytest
 
@@ -22,6 +22,10 @@ EXPECTED = {
         ["STRAIGHTON"],
     ),
     "07_sweeps.ipynb": (["sweep_heatmap.png"], ["best sweep point"]),
+    "08_maze_qd.ipynb": (
+        ["maze_archive.png", "maze_success.png", "maze_best.png"],
+        ["MAP-Elites:", "novelty: success rate"],
+    ),
 }
 
 
