@@ -115,3 +115,22 @@ def test_maze_tasks_run_map_elites_from_their_defaults():
         task = get(name)
         strategy = make_strategy(make_config(task, pop_size=8), task)
         assert strategy.accepts_descriptors and strategy.n_descriptors == 2
+
+
+def test_novelty_search_solves_the_trap_maze_more_often_than_fitness():
+    """Learning test: Lehman & Stanley's result on the small trap maze.
+
+    Threshold from ``python -m jaxevo_tasks.maze --task trap-maze --seeds 20
+    --generations 30 --pop 32`` (seeds 0-19, 2-core x86-64 CPU): novelty search
+    solved 18 of 20 replications (first solved at generation 0-24), the GA on the
+    objective fitness 11 of 20. This test runs seeds 0-7 (novelty 7 of 8, GA 3 of 8
+    there); it asserts novelty >= 5 of 8 (at 0.9 per seed, 4 or fewer has
+    probability 0.5 %) and at least as many as the GA.
+    """
+    from jaxevo_tasks.maze import experiment
+
+    summary = experiment("trap-maze", seeds=8, generations=30, pop_size=32)
+    novelty = round(8 * summary["novelty"]["success_rate"])
+    ga = round(8 * summary["ga"]["success_rate"])
+    assert novelty >= 5, summary
+    assert novelty >= ga, summary
