@@ -101,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("show", help="a table of a run's results")
     p.add_argument("run_dir", metavar="DIR")
     p.set_defaults(func=_cmd_show)
+    from jaxevo import reproduce
+
+    p = sub.add_parser(
+        "reproduce", help="run the papers' experiments, write the report"
+    )
+    reproduce.add_arguments(p)
+    p.set_defaults(func=reproduce.main)
     return parser
 
 

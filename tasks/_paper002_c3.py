@@ -13,7 +13,8 @@ environments, ``trials`` single trials each (paper: 10 replications x 10 tests):
 A test's score is the trial fitness (lit steps on the grey area / steps); ``solved`` is
 the share of tests with a score > 0 (the robot completed the sequence). The run's own
 ``--set`` overrides stay applied. The genomes are ``best_genomes.npz``: the best so far
-of each replication (the paper takes the best of the last generation).
+of each replication, unless ``evaluate_run`` gets others (the paper takes the best of
+the last generation: ``jaxevo reproduce`` passes it).
 
 Command line::
 
@@ -87,8 +88,13 @@ def evaluate_run(
     seed: int = 0,
     camera: bool = False,
     sweep_point: int = 0,
+    genomes: np.ndarray | None = None,
 ) -> C3Result:
-    """Test the best genome of every replication of one light-switch run directory."""
+    """Test the best genome of every replication of one light-switch run directory.
+
+    ``genomes`` (R, D) replaces the run's best-so-far genomes (e.g. the best of the
+    last generation, which the paper tests).
+    """
     from jaxevo_tasks.paper002 import LightSwitchTask
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
@@ -113,7 +119,14 @@ def evaluate_run(
     base, strategy_params = params_for_point(
         task, strategy, config, points[sweep_point]
     )
-    genomes = np.asarray(best["genomes"][sweep_point])
+    if genomes is None:
+        genomes = np.asarray(best["genomes"][sweep_point])
+    genomes = np.asarray(genomes)
+    if genomes.shape != best["genomes"][sweep_point].shape:
+        raise ValueError(
+            f"genomes must have the shape {best['genomes'][sweep_point].shape} of the "
+            f"run's best genomes, got {genomes.shape}"
+        )
     test_task = dataclasses.replace(task, n_trials=trials)
     scores_fn = jax.jit(jax.vmap(test_task.trial_fitness, in_axes=(0, 0, None)))
     keys = jax.random.split(jax.random.key(seed), genomes.shape[0])

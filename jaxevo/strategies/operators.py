@@ -68,11 +68,15 @@ def sample_proportional(key: jax.Array, weights: jax.Array, n: int) -> jax.Array
 
 
 def rank_selection(
-    key: jax.Array, fitness: jax.Array, pressure: jax.Array
+    key: jax.Array,
+    fitness: jax.Array,
+    pressure: jax.Array,
+    *,
+    order: jax.Array | None = None,
 ) -> jax.Array:
     """Linear ranking (Baker 1985) with selection pressure s in [1, 2]."""
     pop = fitness.shape[0]
-    ranks = ranks_from_order(descending_order(fitness)).astype(jnp.float32)
+    ranks = ranks_from_order(_order(fitness, order)).astype(jnp.float32)
     s = jnp.asarray(pressure, jnp.float32)
     probs = (2.0 - s) / pop + 2.0 * (pop - 1 - ranks) * (s - 1.0) / (pop * (pop - 1))
     return sample_proportional(key, jnp.maximum(probs, 0.0), pop)

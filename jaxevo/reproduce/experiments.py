@@ -1,0 +1,183 @@
+"""The experiments of the four papers, at three scales, as runner configurations.
+
+Every experiment is one ``jaxevo`` run directory (``OUT/<paper>/<name>``): a task, its
+replications, generations, population, ``--set`` overrides and ``--sweep`` axes, and a
+post-step (paper 002's tests after evolution, paper 001's per-generation test).
+
+Scales:
+
+- ``paper``: the papers' settings where this CPU can run them; the experiments the
+  papers ran far longer than a CPU allows (ENS3, the organisms) are reduced and
+  marked so (``reduced=True``).
+- ``quick``: every experiment reduced (a few replications, short runs, the tasks'
+  ``quick`` sizes), minutes on a laptop.
+- ``tiny``: 2 replications x 2 generations of tiny populations, for the tests.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+PAPERS = ("000", "001", "002", "003")
+SCALES = ("paper", "quick", "tiny")
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One run directory of the reproduction.
+
+    Attributes:
+        paper: "000".."003".
+        name: the run directory's name under ``OUT/<paper>``.
+        task: registered task name.
+        seeds: replications.
+        generations: generations.
+        pop_size: population (None = the task's).
+        overrides: ``--set`` values.
+        sweep: ``--sweep`` axes (their product are the sweep points).
+        quick: apply the task's ``quick`` sizes (shorter rollouts).
+        chunk: generations per compiled chunk.
+        post: ``"c3"`` (paper 002 tests after evolution), ``"foraging"`` (paper 001's
+            per-generation test) or ``""``.
+        reduced: smaller than the paper's settings.
+    """
+
+    paper: str
+    name: str
+    task: str
+    seeds: int
+    generations: int
+    pop_size: int | None = None
+    overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    sweep: Mapping[str, tuple] = dataclasses.field(default_factory=dict)
+    quick: bool = False
+    chunk: int = 10
+    post: str = ""
+    reduced: bool = False
+
+    @property
+    def key(self) -> str:
+        """``paper/name``, the experiment's id."""
+        return f"{self.paper}/{self.name}"
+
+
+# EANT's "learning rate 0.3": an absolute sigma of 0.3, the task's sigma 2 (a tenth of
+# the weight bound 20) or 0.3 of the bound (6).
+D1_HYPOTHESES = {
+    "d1-events": {"strategy.rates.n_events": (1, 3, 5)},
+    "d1-delete": {"strategy.rates.p_delete": (0.0, 0.2, 0.4)},
+    "d1-sigma": {"strategy.rates.sigma_weight": (0.3, 2.0, 6.0)},
+    "d1-threshold": {"task.threshold": (0.0, 1.0)},
+    "d1-phase": {"task.phase_step": (45.0, 22.5)},
+}
+# ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
+# the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
+ENS3_COSTS = {
+    "strategy.neuron_cost": 4.0,
+    "strategy.connection_cost": 0.4,
+    "strategy.cost_start": 40,
+}
+
+
+def _paper_scale() -> list[Experiment]:
+    out = [
+        Experiment("003", "d1-snn-sine", "snn-sine", 40, 200, 100, chunk=20),
+        Experiment("002", "rl-ctrnn", "rl-ctrnn", 10, 100, 100),
+        Experiment("002", "rl-pnn", "rl-pnn", 10, 100, 100),
+        Experiment(
+            "002", "lightswitch-ctrnn", "lightswitch-ctrnn", 10, 100, 100, post="c3"
+        ),
+        Experiment(
+            "002", "lightswitch-pnn", "lightswitch-pnn", 10, 100, 100, post="c3"
+        ),
+    ]
+    out += [
+        Experiment("003", name, "snn-sine", 10, 200, 100, sweep=axes, chunk=20)
+        for name, axes in D1_HYPOTHESES.items()
+    ]
+    out += [
+        Experiment(
+            "003", "d2-variable-sine", "snn-variable-sine", 40, 200, 100, chunk=20
+        ),
+        Experiment(
+            "001",
+            "foraging-recurrent",
+            "foraging-recurrent",
+            10,
+            30,
+            100,
+            chunk=1,
+            post="foraging",
+        ),
+        Experiment(
+            "001",
+            "foraging-feedforward",
+            "foraging-feedforward",
+            10,
+            30,
+            100,
+            chunk=1,
+            post="foraging",
+        ),
+        Experiment(
+            "000",
+            "ens3-obstacle",
+            "ens3-obstacle-avoidance",
+            4,
+            60,
+            50,
+            overrides=ENS3_COSTS,
+            quick=True,
+            reduced=True,
+        ),
+        Experiment(
+            "003",
+            "d3-snake",
+            "organism-snake",
+            2,
+            6,
+            10,
+            quick=True,
+            chunk=1,
+            reduced=True,
+        ),
+    ]
+    return out
+
+
+def _reduce(exp: Experiment, seeds: int, generations: int, pop: int) -> Experiment:
+    sweep = exp.sweep
+    overrides = dict(exp.overrides)
+    if "strategy.cost_start" in overrides:
+        overrides["strategy.cost_start"] = generations // 2
+    return dataclasses.replace(
+        exp,
+        seeds=min(exp.seeds, seeds),
+        generations=min(exp.generations, generations),
+        pop_size=min(exp.pop_size or pop, pop),
+        overrides=overrides,
+        sweep=sweep,
+        quick=True,
+        chunk=1 if exp.chunk == 1 else min(exp.chunk, generations),
+        reduced=True,
+    )
+
+
+def experiments(scale: str, papers: tuple[str, ...] = PAPERS) -> list[Experiment]:
+    """The experiments of ``papers`` at ``scale``, in the order they run (cheapest
+    first at paper scale)."""
+    if scale not in SCALES:
+        raise ValueError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
+    unknown = sorted(set(papers) - set(PAPERS))
+    if unknown:
+        raise ValueError(
+            f"unknown paper(s) {', '.join(unknown)}; valid: {', '.join(PAPERS)}, all"
+        )
+    out = _paper_scale()
+    if scale == "quick":
+        out = [_reduce(e, 3, 20, 32) for e in out]
+    elif scale == "tiny":
+        out = [_reduce(e, 2, 2, 8) for e in out]
+    return [e for e in out if e.paper in papers]

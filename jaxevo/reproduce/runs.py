@@ -1,0 +1,224 @@
+"""Run the reproduction's experiments into run directories, one after the other.
+
+Each experiment (``jaxevo.reproduce.experiments``) becomes the run directory
+``OUT/<paper>/<name>``, written by the runner (config, metrics, best genomes,
+checkpoints, summary), plus:
+
+- ``final_population.npz``: the strategy's population after the last generation,
+  ``population`` (S, R, P, D). For the GAs its first member is the elite, i.e. the best
+  individual of the last generation (the genome paper 002 tests after evolution).
+- ``c3.json`` (paper 002 light switch): the tests after evolution
+  (``jaxevo_tasks._paper002_c3``) of the last generation's best and of the best so far.
+- ``reeval.json`` (paper 002 RL task): the last generation's best scored again on
+  fresh evaluations (the GA's own score of it is one noisy evaluation).
+- ``generation_test.jsonl`` (paper 001): the per-generation test of the elite.
+- ``reproduce.json``: the experiment, the machine, the commit, start and end time (UTC)
+  and wall seconds; written last, so a directory without it is an unfinished run
+  (it is moved aside to ``NAME.unfinished-<time>`` and run again).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import platform
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from jaxevo.reproduce.experiments import Experiment
+
+MARKER = "reproduce.json"
+FINAL_POPULATION = "final_population.npz"
+C3 = "c3.json"
+REEVAL = "reeval.json"
+REEVAL_TRIALS = 20
+C3_TRIALS = 10
+
+
+def run_dir(out: str | Path, exp: Experiment) -> Path:
+    """The run directory of ``exp`` under ``out``."""
+    return Path(out) / exp.paper / exp.name
+
+
+def is_done(path: Path) -> bool:
+    """Whether the run directory holds a finished experiment."""
+    return (path / MARKER).is_file()
+
+
+def _repo_root() -> Path:
+    return Path(__file__).resolve().parents[2]
+
+
+def commit() -> str:
+    """The git commit of the code that runs (``+dirty`` if tracked files changed)."""
+    root = _repo_root()
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short=10", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
+def machine() -> str:
+    """Host name, CPU model and core count, JAX device kind."""
+    import jax
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    device = jax.local_devices()[0]
+    return (
+        f"{platform.node()}: {cpu}, {os.cpu_count()} cores; jax {jax.__version__} "
+        f"on {device.platform} ({device.device_kind})"
+    )
+
+
+def _utc() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+class FinalPopulation:
+    """Runner callback: after the last chunk, save the strategy's population."""
+
+    def __init__(self, total: int):
+        self.total = total
+
+    def __call__(self, info: Any) -> None:
+        population = getattr(info.states, "population", None)
+        if info.run_dir is None or population is None:
+            return
+        if info.generation >= self.total:
+            np.savez(
+                Path(info.run_dir) / FINAL_POPULATION,
+                population=np.asarray(population),
+            )
+
+
+def _callbacks(exp: Experiment) -> list[Callable]:
+    callbacks: list[Callable] = [FinalPopulation(exp.generations)]
+    if exp.post == "foraging":
+        from jaxevo import tasks
+        from jaxevo_tasks.foraging import GenerationTest
+
+        task = tasks.get(exp.task)
+        callbacks.append(GenerationTest(task.quick_task() if exp.quick else task))
+    return callbacks
+
+
+def last_generation_best(path: Path) -> np.ndarray:
+    """(S, R, D) elite of the final population (the last generation's best)."""
+    with np.load(path / FINAL_POPULATION, allow_pickle=False) as data:
+        return np.asarray(data["population"])[:, :, 0]
+
+
+def _c3(path: Path) -> None:
+    from jaxevo.runner import rundir
+    from jaxevo_tasks._paper002_c3 import evaluate_run
+
+    best = rundir.read_best(path / rundir.BEST)["genomes"][0]
+    out = {}
+    for label, genomes in (
+        ("last_generation", last_generation_best(path)[0]),
+        ("best_so_far", best),
+    ):
+        result = evaluate_run(path, trials=C3_TRIALS, genomes=genomes)
+        out[label] = {k: np.asarray(v).tolist() for k, v in result.scores.items()}
+    (path / C3).write_text(json.dumps({"trials": C3_TRIALS, **out}) + "\n")
+
+
+def _reeval(path: Path) -> None:
+    import jax
+
+    from jaxevo.runner import load_config
+    from jaxevo.runner.config import load_task
+
+    config = load_config(path)
+    task = load_task(config.task)
+    if config.quick:
+        task = task.quick_task()
+    genomes = last_generation_best(path)[0]
+    params = task.default_params()
+    one = jax.vmap(lambda k, g: task.evaluate(k, g, params).fitness, in_axes=(0, None))
+    score = jax.jit(jax.vmap(one, in_axes=(0, 0)))
+    keys = jax.random.split(jax.random.key(1), genomes.shape[0] * REEVAL_TRIALS)
+    keys = keys.reshape(genomes.shape[0], REEVAL_TRIALS)
+    fitness = np.asarray(score(keys, genomes))
+    (path / REEVAL).write_text(
+        json.dumps({"trials": REEVAL_TRIALS, "fitness": fitness.tolist()}) + "\n"
+    )
+
+
+def run_experiment(
+    exp: Experiment, out: str | Path, *, progress: bool = False, log=print
+) -> Path:
+    """Run ``exp`` into its run directory unless it is already finished there."""
+    from jaxevo.runner import make_config, run
+
+    path = run_dir(out, exp)
+    if is_done(path):
+        log(f"reproduce: {exp.key}: finished before, kept ({path})")
+        return path
+    if path.exists():
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+        aside = path.with_name(f"{path.name}.unfinished-{stamp}")
+        path.rename(aside)
+        log(f"reproduce: {exp.key}: an unfinished run moved to {aside}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    started, t0 = _utc(), time.perf_counter()
+    log(f"reproduce: {exp.key}: running {exp.task} ({started})")
+    config = make_config(
+        exp.task,
+        generations=exp.generations,
+        pop_size=exp.pop_size,
+        seeds=exp.seeds,
+        overrides=dict(exp.overrides),
+        sweep={k: list(v) for k, v in exp.sweep.items()},
+        chunk=exp.chunk,
+        quick=exp.quick,
+    )
+    run(config, out=path, progress=progress, callbacks=_callbacks(exp))
+    if exp.post == "c3":
+        _c3(path)
+    elif exp.task.startswith("rl-"):
+        _reeval(path)
+    wall = time.perf_counter() - t0
+    marker = {
+        "experiment": exp.key,
+        "settings": {
+            k: (dict(v) if isinstance(v, dict) else v)
+            for k, v in dataclasses.asdict(exp).items()
+        },
+        "machine": machine(),
+        "commit": commit(),
+        "started": started,
+        "finished": _utc(),
+        "wall_s": round(wall, 1),
+    }
+    (path / MARKER).write_text(json.dumps(marker, indent=1) + "\n")
+    log(f"reproduce: {exp.key}: done in {wall:.0f} s")
+    return path
