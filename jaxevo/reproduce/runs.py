@@ -12,7 +12,8 @@ checkpoints, summary), plus:
 - ``reeval.json`` (paper 002 RL task): the last generation's best scored again on
   fresh evaluations (the GA's own score of it is one noisy evaluation).
 - ``generation_test.jsonl`` (paper 001): the per-generation test of the elite.
-- ``reproduce.json``: the experiment, the machine, the commit, start and end time (UTC)
+- ``reproduce.json``: the experiment, the machine, the commit of the code (taken when
+  the process ran its first experiment), start and end time (UTC)
   and wall seconds; written last, so a directory without it is an unfinished run
   (it is moved aside to ``NAME.unfinished-<time>`` and run again).
 """
@@ -77,6 +78,18 @@ def commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return head + ("+dirty" if dirty else "")
+
+
+_STARTED_AT: str | None = None
+
+
+def code_commit() -> str:
+    """The commit of the code this process runs: ``commit()`` at its first call (the
+    process imports the task modules once, so later commits do not change them)."""
+    global _STARTED_AT
+    if _STARTED_AT is None:
+        _STARTED_AT = commit()
+    return _STARTED_AT
 
 
 def machine() -> str:
@@ -179,6 +192,7 @@ def run_experiment(
     """Run ``exp`` into its run directory unless it is already finished there."""
     from jaxevo.runner import make_config, run
 
+    code = code_commit()
     path = run_dir(out, exp)
     if is_done(path):
         log(f"reproduce: {exp.key}: finished before, kept ({path})")
@@ -214,7 +228,7 @@ def run_experiment(
             for k, v in dataclasses.asdict(exp).items()
         },
         "machine": machine(),
-        "commit": commit(),
+        "commit": code,
         "started": started,
         "finished": _utc(),
         "wall_s": round(wall, 1),
