@@ -5,8 +5,8 @@ experiments of ``jaxevo.reproduce.experiments`` one after the other into run
 directories under ``DIR`` (finished ones are kept), then regenerates the report from
 every run directory found there: the document (``docs/REPRODUCTION.md`` at paper
 scale, ``DIR/REPRODUCTION.md`` otherwise), its figures (``img/`` beside it) and
-``reproduction.json`` beside it, every value the document prints. ``--report-only``
-skips the runs. ``jaxevo.reproduce.report.render`` turns the JSON back into the
+``reproduction.json`` beside it, every value the document prints. ``--only NAME,...``
+runs a subset, ``--report-only`` none. ``jaxevo.reproduce.report.render`` turns the JSON back into the
 document byte for byte.
 """
 
@@ -31,6 +31,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "OUT/REPRODUCTION.md); figures go to img/ beside it",
     )
     parser.add_argument(
+        "--only",
+        default="",
+        metavar="NAME,...",
+        help="run only these experiments (names as in OUT/PAPER/NAME); the report "
+        "still covers every run directory found",
+    )
+    parser.add_argument(
         "--report-only", action="store_true", help="only regenerate the report"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -51,9 +58,18 @@ def main(args: argparse.Namespace, log=print) -> int:
     papers = PAPERS if args.paper == "all" else (args.paper,)
     out = Path(args.out) if args.out else Path("runs") / f"reproduce-{args.scale}"
     doc = Path(args.doc) if args.doc else default_doc(args.scale, out)
+    chosen = experiments(args.scale, papers)
+    only = [name for name in args.only.split(",") if name]
+    unknown = sorted(set(only) - {e.name for e in chosen})
+    if unknown:
+        raise ValueError(
+            f"--only: unknown experiment(s) {', '.join(unknown)}; valid: "
+            + ", ".join(e.name for e in chosen)
+        )
     if not args.report_only:
-        for exp in experiments(args.scale, papers):
-            runs.run_experiment(exp, out, progress=not args.no_progress, log=log)
+        for exp in chosen:
+            if not only or exp.name in only:
+                runs.run_experiment(exp, out, progress=not args.no_progress, log=log)
     values = report.collect(out, args.scale, img_dir=doc.parent / "img")
     report.write(values, doc)
     log(f"reproduce: wrote {doc} and {doc.with_name(report.VALUES)}")

@@ -63,12 +63,13 @@ class Experiment:
         return f"{self.paper}/{self.name}"
 
 
-# EANT's "learning rate 0.3": an absolute sigma of 0.3, the task's sigma 2 (a tenth of
-# the weight bound 20) or 0.3 of the bound (6).
+# The first value of each sweep is the task's default. EANT's "learning rate 0.3" read
+# as the weight mutation's sigma: the task's 2 (a tenth of the weight bound 20), an
+# absolute 0.3, or 0.3 of the bound (6).
 D1_HYPOTHESES = {
     "d1-events": {"strategy.rates.n_events": (1, 3, 5)},
     "d1-delete": {"strategy.rates.p_delete": (0.0, 0.2, 0.4)},
-    "d1-sigma": {"strategy.rates.sigma_weight": (0.3, 2.0, 6.0)},
+    "d1-sigma": {"strategy.rates.sigma_weight": (2.0, 0.3, 6.0)},
     "d1-threshold": {"task.threshold": (0.0, 1.0)},
     "d1-phase": {"task.phase_step": (45.0, 22.5)},
 }
@@ -82,44 +83,33 @@ ENS3_COSTS = {
 
 
 def _paper_scale() -> list[Experiment]:
-    out = [
-        Experiment("003", "d1-snn-sine", "snn-sine", 40, 200, 100, chunk=20),
-        Experiment("002", "rl-ctrnn", "rl-ctrnn", 10, 100, 100),
-        Experiment("002", "rl-pnn", "rl-pnn", 10, 100, 100),
-        Experiment(
-            "002", "lightswitch-ctrnn", "lightswitch-ctrnn", 10, 100, 100, post="c3"
-        ),
-        Experiment(
-            "002", "lightswitch-pnn", "lightswitch-pnn", 10, 100, 100, post="c3"
-        ),
+    rl = [
+        Experiment("002", name, name, 10, 100, 100) for name in ("rl-ctrnn", "rl-pnn")
     ]
-    out += [
-        Experiment("003", name, "snn-sine", 10, 200, 100, sweep=axes, chunk=20)
+    light = [
+        Experiment("002", name, name, 10, 100, 100, post="c3")
+        for name in ("lightswitch-ctrnn", "lightswitch-pnn")
+    ]
+    # The D1 hypotheses: 8 replications x 100 generations per point (reduced: each
+    # point is compared with the default point of the same sweep, same seeds).
+    hypotheses = [
+        Experiment(
+            "003", name, "snn-sine", 8, 100, 100, sweep=axes, chunk=20, reduced=True
+        )
         for name, axes in D1_HYPOTHESES.items()
     ]
-    out += [
+    foraging = [
+        Experiment("001", name, name, 10, 30, 100, chunk=1, post="foraging")
+        for name in ("foraging-recurrent", "foraging-feedforward")
+    ]
+    return [
+        Experiment("003", "d1-snn-sine", "snn-sine", 40, 200, 100, chunk=20),
+        *rl,
+        *light,
+        *hypotheses,
+        *foraging,
         Experiment(
             "003", "d2-variable-sine", "snn-variable-sine", 40, 200, 100, chunk=20
-        ),
-        Experiment(
-            "001",
-            "foraging-recurrent",
-            "foraging-recurrent",
-            10,
-            30,
-            100,
-            chunk=1,
-            post="foraging",
-        ),
-        Experiment(
-            "001",
-            "foraging-feedforward",
-            "foraging-feedforward",
-            10,
-            30,
-            100,
-            chunk=1,
-            post="foraging",
         ),
         Experiment(
             "000",
@@ -144,7 +134,6 @@ def _paper_scale() -> list[Experiment]:
             reduced=True,
         ),
     ]
-    return out
 
 
 def _reduce(exp: Experiment, seeds: int, generations: int, pop: int) -> Experiment:

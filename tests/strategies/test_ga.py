@@ -313,3 +313,26 @@ def test_bit_ga_beats_the_deceptive_trap():
     )
     best = np.asarray(run(jax.random.split(jax.random.key(0), 3)))
     assert (best[:, -1] >= 36).all(), best[:, -1]
+
+
+@pytest.mark.parametrize("selection", ops.SELECTIONS)
+def test_every_selection_option_runs_a_whole_run(selection):
+    """Every selection scheme through 10 generations of ask/tell (one jitted scan) on
+    OneMax (rank selection used to raise a TypeError)."""
+    ga = S.make(
+        "ga", pop_size=16, genome_size=32, genome_kind="bits", selection=selection
+    )
+    params = ga.default_params()
+
+    def onemax(genomes):
+        return jnp.sum(genomes.astype(jnp.float32), axis=1)
+
+    run = jax.jit(lambda k: run_scan(ga, params, onemax, 10, k))
+    state, metrics = run(jax.random.key(0))
+    best = np.asarray(metrics["best"])
+    assert best.shape == (10,) and np.all(np.isfinite(best))
+    if selection != "elitism":  # a kept elite (or unvaried copies): no drop
+        assert np.all(np.diff(best) >= 0), best
+    assert float(state.best_fitness) == pytest.approx(best.max())
+    population = np.asarray(state.population)
+    assert population.shape == (16, 32) and set(np.unique(population)) <= {0, 1}
