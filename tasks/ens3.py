@@ -35,6 +35,14 @@ a self-exciting loop (the simulator's sensors are noisy too; the paper gives no 
   Both modules are frozen (structure and weights); evolution adds only coupling links
   between them (no new neuron), with the A2 fitness.
 
+Strategy settings the paper does not give *(reconstructed)*, all settable: the start
+genome (the ``ens3`` strategy's ``start="minimal"``, no extra structural mutation) has
+no hidden neuron and every input linked to both outputs with weights U(-2, 2); the
+per-element structural rates are ``rates.p_add_neuron`` = ``p_del_neuron`` =
+``p_add_link`` = ``p_del_link`` = 0.02; weights mutate with probability 0.2 and sigma
+0.5 within [-8, 8]; the population size is fixed (the paper's varies around an
+average of about 50).
+
 Pointing at an A1 result: the registered tasks use the built-in seeds; for an evolved
 one write a task file ``a2.py`` with
 ``from jaxevo_tasks.ens3 import Ens3Phototaxis; TASK = Ens3Phototaxis(seed_from="runs/a1")``

@@ -41,6 +41,9 @@ Choices the paper does not give *(reconstructed)*, all settable:
   ``o(t) = sigma(W_ho h(t) + W_io x(t) + b_o)``, wheel command ``2 o - 1``;
   feed-forward: ``W_hh = W_io = 0`` (not genes). All weights and biases in [-5, 5]
   (genes in [-1, 1], scaled); hidden state 0 at the start of each trial;
+* sensor noise: configured but switched off by default (``noise="none"``; with
+  ``noise="relative"`` every sensor reading gets ``env.sensors.noise_level`` = 5 %
+  relative noise): the paper does not say whether its simulated sensors were noisy;
 * evaluation: ``n_trials`` = 2 trials of 1000 steps averaged; GA with population
   100, best 20 % x 5 copies, one elite, Gaussian mutation (EvoRobot*'s selection);
   ``--quick``: population 40, 15 generations, 2 trials of 400 steps.

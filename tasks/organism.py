@@ -15,7 +15,11 @@ Genome of one organism = the concatenation of its module genomes (module 0 first
   a, b, c, d, w (3 x 3) and w_in (3 x 5) as genes in [-1, 1], mapped linearly onto the
   net's ranges (36 genes per module); per-module base strategy: the GA with the paper's
   ELITISM (best 20 % copied over the worst, then everyone mutated; mutation probability
-  0.3 per gene, sigma 0.1), no crossover. Any vector strategy evolves the same genome
+  0.3 per gene, sigma 0.1), no crossover. *(reconstructed: the paper evolves each
+  module's topology with EANT, alternating exploitation steps of parametric mutation
+  with structural mutations; this default evolves the weights and neuron parameters of
+  a fixed 3-neuron net only, with no exploitation schedule, and sigma 0.1 is our
+  choice; ``encoding="graph"`` is the paper's scheme.)* Any vector strategy evolves the same genome
   as one organism (centralised mode: ``--strategy cmaes``, ``ga``, ...).
 - ``encoding="graph"``: padded masked graphs (``max_nodes`` slots) evolved by EANT
   per module (the paper's engine: 10 exploitation steps, ELITISM 20 %, 5 initial

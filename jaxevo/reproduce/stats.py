@@ -2,7 +2,7 @@
 
 Mann-Whitney U (Mann & Whitney 1947) with the p-value of ``scipy.stats.mannwhitneyu``'s
 default (``method="auto"``, ``use_continuity=True``): the exact distribution of U when
-both samples have fewer than 8 values and there are no ties, else the normal
+there are no ties and one sample has at most 8 values, else the normal
 approximation with the tie-corrected variance
 ``n1 n2 / 12 * ((n + 1) - sum(t^3 - t) / (n (n - 1)))`` and a continuity correction
 of 0.5. Effect sizes: the common-language effect size ``U1 / (n1 n2)`` (the
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 ALTERNATIVES = ("two-sided", "greater", "less")
-EXACT_BELOW = 8  # scipy's "auto": exact when both samples are smaller and no ties
+EXACT_MAX = 8  # scipy's "auto": exact when no ties and a sample has <= 8 values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,7 +108,7 @@ def mann_whitney(
     u1 = float(ranks[:n1].sum() - n1 * (n1 + 1) / 2.0)
     u2 = n1 * n2 - u1
     tied = bool(np.any(ties > 1))
-    if n1 < EXACT_BELOW and n2 < EXACT_BELOW and not tied:
+    if min(n1, n2) <= EXACT_MAX and not tied:
         method = "exact"
         counts = _exact_counts(n1, n2)
         total = counts.sum()
