@@ -171,10 +171,28 @@ def _behaviour_table(table) -> list[str]:
     return out
 
 
+SWEEPS = {
+    "d1-events": "EANT events (each a new neuron or link) per structural mutation",
+    "d1-delete": "share of the structural events that delete a neuron or a link",
+    "d1-sigma": (
+        "sigma of the weight mutation: EANT's learning rate read as the task's "
+        "default, as an absolute sigma, or as a fraction of the weight bound"
+    ),
+    "d1-threshold": (
+        "a decoded bit is set when its spike count in the window exceeds the "
+        "threshold (more than zero spikes, the default, or more than one)"
+    ),
+    "d1-phase": "degrees the target phase advances per window",
+}
+
+
 def _sweeps(sweeps) -> list[str]:
     if not sweeps:
         return []
-    out = [
+    out = ["", "The D1 hypotheses, one sweep each:", ""]
+    out += [f"- `{name}`: {text};" for name, text in SWEEPS.items()]
+    out[-1] = out[-1][:-1] + "."
+    out += [
         "",
         "D1 hypotheses (`snn-sine`, one sweep each; final best per replication; "
         "the first point is the task's default; the table bound is the best fitness "
@@ -221,6 +239,11 @@ def _machines(values) -> list[str]:
             f"{info['wall_s']:.0f} | {info['machine']} | `{info['commit']}` | "
             f"{info['date']} |"
         )
+    out += [
+        "",
+        "Wall times are of a shared CPU running other jobs at the same time: they "
+        "are no speed measurement (bench/ holds those).",
+    ]
     if values["not_run"]:
         out += [
             "",

@@ -304,9 +304,9 @@ def paper002(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
     for label, run in (("CTRNN", rl_c), ("PNN", rl_p)):
         if run is not None:
             reeval[label] = np.asarray(run.json(runs.REEVAL)["fitness"]).mean(-1)
-    for label, run, paper, inner, outer in (
-        ("rl-ctrnn", rl_c, "most (fig. 6)", (6, 10), (3, 10)),
-        ("rl-pnn", rl_p, "1 of 10 (fig. 8)", (0, 3), (0, 5)),
+    for label, run, paper, bands in (
+        ("rl-ctrnn", rl_c, "not given", None),
+        ("rl-pnn", rl_p, "1 of 10 (fig. 8)", ((0, 3), (0, 5))),
     ):
         claim = (
             f"{label}: replications whose last-generation best, re-evaluated "
@@ -318,15 +318,20 @@ def paper002(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
             continue
         scores = reeval[net]
         solved = float((scores >= RL_SOLVED).sum())
+        if bands is None:
+            band, verdict = "", NO_VERDICT
+        else:
+            (lo, hi), (olo, ohi) = bands
+            band = f"reproduced in [{lo}, {hi}], qualitative in [{olo}, {ohi}]"
+            verdict = band_verdict(solved, (lo, hi), (olo, ohi))
         rows.append(
             row(
                 claim,
                 paper,
                 [solved],
                 run,
-                f"reproduced in [{inner[0]}, {inner[1]}], qualitative in "
-                f"[{outer[0]}, {outer[1]}]",
-                band_verdict(solved, inner, outer),
+                band,
+                verdict,
                 digits=0,
                 statistic="count",
                 extra=_fmt_spread("re-evaluated fitness", spread(scores), 3),
@@ -397,7 +402,7 @@ def paper002(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         )
         ctrnn, pnn = last["CTRNN"], last["PNN"]
         for condition, paper, inner, outer in (
-            ("grey", "1/3 of the trials", (0.18, 0.48), (0.0, 0.7)),
+            ("grey", "1/3 of the trials", (0.18, 0.48), (0.05, 0.7)),
             ("black", "1 of 20 trials", (0.0, 0.15), (0.0, 0.3)),
         ):
             share = (ctrnn[condition] > 0).mean(-1)

@@ -20,6 +20,7 @@ VERDICTS = {
     report.QUALITATIVE,
     report.NOT_REPRODUCED,
     report.NOT_RUN,
+    report.NO_VERDICT,
 }
 
 
