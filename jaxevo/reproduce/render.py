@@ -229,19 +229,20 @@ def _machines(values) -> list[str]:
         "## Runs",
         "",
         "| experiment | task | replications x generations x pop | scale | wall s | "
-        "machine | commit | finished |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "load average (start, end) | machine | commit | finished |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for key, info in sorted(values["runs"].items()):
         out.append(
             f"| {key} | {info['task']} | {info['replications']} x "
             f"{info['generations']} x {info['pop']} | {info['scale']} | "
-            f"{info['wall_s']:.0f} | {info['machine']} | `{info['commit']}` | "
-            f"{info['date']} |"
+            f"{info['wall_s']:.0f} | {_load(info.get('load_average'))} | "
+            f"{info['machine']} | `{info['commit']}` | {info['date']} |"
         )
     out += [
         "",
-        "Wall times are of a shared CPU running other jobs at the same time: they "
+        "Wall times are of a shared CPU running other jobs at the same time (the "
+        "load average says how busy it was; the runs ran at low priority): they "
         "are no speed measurement (bench/ holds those).",
     ]
     if values["not_run"]:
@@ -252,6 +253,12 @@ def _machines(values) -> list[str]:
             + ".",
         ]
     return out
+
+
+def _load(load) -> str:
+    if not load or None in load:
+        return "not recorded"
+    return f"{load[0]:.1f}, {load[1]:.1f}"
 
 
 def render(values: Mapping[str, Any]) -> str:

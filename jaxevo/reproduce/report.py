@@ -71,6 +71,7 @@ class Run:
             "date": self.marker["finished"],
             "machine": self.marker["machine"],
             "wall_s": self.marker["wall_s"],
+            "load_average": self.marker.get("load_average"),
         }
 
     def final_best(self, point: int = 0) -> np.ndarray:

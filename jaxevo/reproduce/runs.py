@@ -13,8 +13,8 @@ checkpoints, summary), plus:
   fresh evaluations (the GA's own score of it is one noisy evaluation).
 - ``generation_test.jsonl`` (paper 001): the per-generation test of the elite.
 - ``reproduce.json``: the experiment, the machine, the commit of the code (taken when
-  the process ran its first experiment), start and end time (UTC)
-  and wall seconds; written last, so a directory without it is an unfinished run
+  the process ran its first experiment), start and end time (UTC), wall seconds and
+  the host's 1-minute load average at the start and the end; written last, so a directory without it is an unfinished run
   (it is moved aside to ``NAME.unfinished-<time>`` and run again).
 """
 
@@ -111,6 +111,14 @@ def machine() -> str:
     )
 
 
+def _load() -> float | None:
+    """The host's 1-minute load average (None where the OS has none)."""
+    try:
+        return round(os.getloadavg()[0], 1)
+    except (AttributeError, OSError):
+        return None
+
+
 def _utc() -> str:
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
@@ -203,7 +211,7 @@ def run_experiment(
         path.rename(aside)
         log(f"reproduce: {exp.key}: an unfinished run moved to {aside}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    started, t0 = _utc(), time.perf_counter()
+    started, t0, load_start = _utc(), time.perf_counter(), _load()
     log(f"reproduce: {exp.key}: running {exp.task} ({started})")
     config = make_config(
         exp.task,
@@ -232,6 +240,7 @@ def run_experiment(
         "started": started,
         "finished": _utc(),
         "wall_s": round(wall, 1),
+        "load_average": [load_start, _load()],
     }
     (path / MARKER).write_text(json.dumps(marker, indent=1) + "\n")
     log(f"reproduce: {exp.key}: done in {wall:.0f} s")
