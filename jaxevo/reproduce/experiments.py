@@ -67,11 +67,11 @@ class Experiment:
 # as the weight mutation's sigma: the task's 2 (a tenth of the weight bound 20), an
 # absolute 0.3, or 0.3 of the bound (6).
 D1_HYPOTHESES = {
+    "d1-threshold": {"task.threshold": (0.0, 1.0)},
+    "d1-phase": {"task.phase_step": (45.0, 22.5)},
     "d1-events": {"strategy.rates.n_events": (1, 3, 5)},
     "d1-delete": {"strategy.rates.p_delete": (0.0, 0.2, 0.4)},
     "d1-sigma": {"strategy.rates.sigma_weight": (2.0, 0.3, 6.0)},
-    "d1-threshold": {"task.threshold": (0.0, 1.0)},
-    "d1-phase": {"task.phase_step": (45.0, 22.5)},
 }
 # ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
 # the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
@@ -104,9 +104,9 @@ def _paper_scale() -> list[Experiment]:
     ]
     return [
         Experiment("003", "d1-snn-sine", "snn-sine", 40, 200, 100, chunk=20),
+        *hypotheses,
         *rl,
         *light,
-        *hypotheses,
         *foraging,
         Experiment(
             "003", "d2-variable-sine", "snn-variable-sine", 40, 200, 100, chunk=20
@@ -155,8 +155,9 @@ def _reduce(exp: Experiment, seeds: int, generations: int, pop: int) -> Experime
 
 
 def experiments(scale: str, papers: tuple[str, ...] = PAPERS) -> list[Experiment]:
-    """The experiments of ``papers`` at ``scale``, in the order they run (cheapest
-    first at paper scale)."""
+    """The experiments of ``papers`` at ``scale``, in the order they run (at paper
+    scale the cheapest first: on a shared 2-core CPU a paper-002 task did not finish
+    its first chunk in 25 minutes while the sine sweeps take minutes)."""
     if scale not in SCALES:
         raise ValueError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
     unknown = sorted(set(papers) - set(PAPERS))
