@@ -198,13 +198,13 @@ def _sweeps(sweeps) -> list[str]:
         "the first point is the task's default; the table bound is the best fitness "
         "the output table allows under that schedule):",
         "",
-        "| sweep | point | mean +- std (best) | table bound | vs default: difference, "
-        "r, p (two-sided) | settings, commit, date |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| sweep | point | mean +- std (best) | table bound | mean / bound | vs default: "
+        "difference, r, p (two-sided) | settings, commit, date |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in sweeps:
         if s.get("missing"):
-            out.append(f"| {s['name']} | - | {NOT_RUN_TEXT} | - | - | - |")
+            out.append(f"| {s['name']} | - | {NOT_RUN_TEXT} | - | - | - | - |")
             continue
         for point in s["points"]:
             st = point["stats"]
@@ -218,7 +218,7 @@ def _sweeps(sweeps) -> list[str]:
             out.append(
                 f"| {s['name']} | {point['label']} | {st['mean']:.1f} +- "
                 f"{st['std']:.1f} ({st['max']:.1f}) | {point['bound']:.2f} | "
-                f"{versus} | {_settings(s['run'])} |"
+                f"{point['share_of_bound']:.1%} | {versus} | {_settings(s['run'])} |"
             )
     return out
 
@@ -295,6 +295,8 @@ def render(values: Mapping[str, Any]) -> str:
                 "",
                 f"{note['text']} {note['d1']:.2f} (D1) and {note['d2']:.2f} (D2).",
             ]
+        for remark in section.get("remarks", []):
+            lines += ["", remark]
         for caption, name in section.get("figures", []):
             lines += ["", f"![{caption}](img/{name})"]
     lines += _machines(values)

@@ -572,13 +572,15 @@ def paper003(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         for s, point in enumerate(run.summary["points"]):
             values = point["values"]
             phase = float(values.get("task.phase_step", 45.0))
+            bound = _table_bound("snn-sine", phase)
             points.append(
                 {
                     "label": _point_label(values),
                     "values": values,
                     "stats": spread(run.final_best(s)),
                     "per_replication": run.final_best(s).tolist(),
-                    "bound": _table_bound("snn-sine", phase),
+                    "bound": bound,
+                    "share_of_bound": float(run.final_best(s).mean()) / bound,
                 }
             )
         base = run.final_best(0)
@@ -591,6 +593,19 @@ def paper003(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
                 "difference_of_means": float(run.final_best(s).mean() - base.mean()),
             }
         sweeps.append({"name": name, "points": points, "run": run.info})
+    remarks = []
+    phase = next((s for s in sweeps if s["name"] == "d1-phase" and "points" in s), None)
+    if phase is not None:
+        fast, slow = phase["points"][0], phase["points"][1]
+        remarks.append(
+            f"The thesis' D1 value {991.79} lies "
+            + ("above" if 991.79 > slow["bound"] else "below")
+            + f" the table bound of a {slow['values']['task.phase_step']}-degree "
+            f"schedule ({slow['bound']:.2f}); after the sweep's generations our mean "
+            f"reaches {fast['share_of_bound']:.1%} of the bound at "
+            f"{fast['values']['task.phase_step']} degrees per window and "
+            f"{slow['share_of_bound']:.1%} at {slow['values']['task.phase_step']}."
+        )
     done = [s for s in sweeps if not s.get("missing")]
     if done:
         sweep_figure(done, img / "repro_paper003_d1_hypotheses.png")
@@ -654,6 +669,7 @@ def paper003(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         "tables": tables,
         "sweeps": sweeps,
         "notes": notes,
+        "remarks": remarks,
         "figures": figures,
     }
 
