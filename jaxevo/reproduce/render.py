@@ -63,7 +63,8 @@ def _ours(r: Mapping[str, Any]) -> str:
     if s["n"] == 1:
         text = _num(s["mean"], d)
     else:
-        text = f"{_num(s['mean'], d)} +- {_num(s['std'], d)} (best {_num(s['max'], d)})"
+        best = s["min"] if r.get("lower_is_better") else s["max"]
+        text = f"{_num(s['mean'], d)} +- {_num(s['std'], d)} (best {_num(best, d)})"
     if r["statistic"]:
         text += f" [{r['statistic']}]"
     if r["extra"]:

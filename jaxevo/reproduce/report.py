@@ -177,9 +177,11 @@ def row(
     unit: str = "",
     extra: str = "",
     statistic: str = "",
+    lower_is_better: bool = False,
 ) -> dict[str, Any]:
     """One claim of a paper against our replications."""
     return {
+        "lower_is_better": lower_is_better,
         "claim": claim,
         "paper": paper,
         "ours": spread(values) if values is not None else None,
@@ -820,7 +822,9 @@ def paper000(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
                 "median in [50, 200]: reproduced, in [10, 500]: qualitative",
                 band_verdict(median, (50, 200), (10, 500)),
                 digits=0,
-                extra=f"{len(reached)} of {best.shape[1]} replications reached it",
+                extra=f"median {_num(median, 1)}; {len(reached)} of {best.shape[1]} "
+                "replications reached it",
+                lower_is_better=True,
             )
         )
         size = _ens3_smallest(run, task, level)
