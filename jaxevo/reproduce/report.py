@@ -244,8 +244,12 @@ def sweep_figure(entries: Sequence[dict[str, Any]], path: Path) -> None:
         data = [p["per_replication"] for p in entry["points"]]
         ax.boxplot(data)
         ax.set_xticks(range(1, len(data) + 1))
-        ax.set_xticklabels([p["label"] for p in entry["points"]], fontsize=7)
-        ax.set_title(entry["name"], fontsize=8)
+        ax.set_xticklabels(
+            [", ".join(str(v) for v in p["values"].values()) for p in entry["points"]],
+            fontsize=7,
+        )
+        setting = ", ".join(k.split(".")[-1] for k in entry["points"][0]["values"])
+        ax.set_title(f"{entry['name']} ({setting})", fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("final best fitness")
     fig.tight_layout()
