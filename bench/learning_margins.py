@@ -144,6 +144,62 @@ def main(argv=None) -> int:
 
 
 # ----------------------------------------------------------------- tasks
+probe(
+    "rl-ctrnn-mean",
+    "tests.tasks.test_paper002",
+    "rl_population_mean",
+    "population mean > 0.03 after 16 generations",
+    lambda v: v > 0.03,
+)
+probe(
+    "rl-ctrnn-best",
+    "tests.tasks.test_paper002",
+    "rl_best_so_far",
+    "best so far > 0.3 after 16 generations",
+    lambda v: v > 0.3,
+)
+probe(
+    "lightswitch-ctrnn-mean",
+    "tests.tasks.test_paper002",
+    "lightswitch_population_mean",
+    "population mean > 0.015 after 16 generations",
+    lambda v: v > 0.015,
+)
+probe(
+    "lightswitch-ctrnn-best",
+    "tests.tasks.test_paper002",
+    "lightswitch_best_so_far",
+    "best so far > 0.2 after 16 generations",
+    lambda v: v > 0.2,
+)
+probe(
+    "snn-sine-margin",
+    "tests.tasks.test_snn_sine",
+    "evolved_minus_random",
+    "evolved best - best of 384 random genomes > 0",
+    lambda v: v > 0,
+)
+probe(
+    "obstacle-mean",
+    "tests.tasks.test_obstacle",
+    "population_mean",
+    "population mean > 110 after 10 generations",
+    lambda v: v > 110,
+)
+probe(
+    "obstacle-best",
+    "tests.tasks.test_obstacle",
+    "best_fitness",
+    "best > 240 after 10 generations",
+    lambda v: v > 240,
+)
+probe(
+    "foraging-ff-mean",
+    "tests.tasks.test_foraging",
+    "feedforward_population_mean",
+    "population mean > 85 after 30 generations",
+    lambda v: v > 85,
+)
 
 
 if __name__ == "__main__":

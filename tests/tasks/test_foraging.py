@@ -5,6 +5,7 @@ per-generation test as a runner callback, and a learning check."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -21,7 +22,8 @@ FF, REC = fo.FORAGING_FEEDFORWARD, fo.FORAGING_RECURRENT
 SHORT = dataclasses.replace(FF, n_steps=20, n_trials=1)
 TINY_FF = dataclasses.replace(FF, n_steps=200, n_trials=1)
 TINY_REC = dataclasses.replace(REC, n_steps=50, n_trials=1)
-SEEDS = (100, 101)
+SEEDS = (0, 1)
+LEARN_SEEDS = (0, 1, 2)
 # e-puck ps0, ps2, ps5, ps7 (position, direction) in degrees; radius 35 mm.
 LIGHT_SENSORS_DEG = ((-17.4, -18.0), (-90.0, -90.0), (90.0, 90.0), (17.4, 18.0))
 EPUCK_RADIUS = 0.035
@@ -202,27 +204,50 @@ def test_recurrent_two_generations_through_the_runner(tmp_path):
         assert column in header
 
 
+LEARN_GENERATIONS = 30
+
+
+@functools.lru_cache(maxsize=1)
+def feedforward_learning_run(seeds: tuple[int, ...]):
+    """The feed-forward learning run: pop 24, 200-step trials, one replication per
+    seed, batched in one ``evolve`` call."""
+    return evolve(
+        TINY_FF, generations=LEARN_GENERATIONS, pop_size=24, seeds=list(seeds), chunk=1
+    )
+
+
+def feedforward_population_mean(seeds):
+    """Per seed: the feed-forward population's mean fitness in the last generation."""
+    return feedforward_learning_run(tuple(seeds)).metrics["mean"][-1, 0]
+
+
 def test_feedforward_evolution_beats_what_random_controllers_reach(tmp_path):
     # Random genomes (4096, 200 steps): fitness mean 29, std 41; a population of 24
     # random genomes averages below 29 + 6 * 41 / sqrt(24) = 79 (largest of 170 such
-    # populations: 55). After 30 generations the GA population averages above 85.
+    # populations: 55). Threshold from `bench/learning_margins.py --only
+    # foraging-ff-mean`, 20 seeds (1000-1019), population mean after 30 generations:
+    # AVX2 min 51, median 112, max 148, 17/20 above 85; SSE4_2 min 51, median 112, max
+    # 148, 17/20. Asserted: at least 1 of 3 seeds above 85, which all 3 miss with
+    # (6/40)^3 = 0.34 %.
+    seeds = LEARN_SEEDS
     tester = fo.GenerationTest(TINY_FF, n_trials=2, n_random=3)
     two = evolve(
         TINY_FF,
         out=tmp_path / "run",
         generations=2,
         pop_size=24,
-        seeds=SEEDS,
+        seeds=seeds,
         chunk=1,
         callbacks=[tester],
     )
-    result = evolve(TINY_FF, generations=30, pop_size=24, seeds=SEEDS, chunk=1)
+    result = feedforward_learning_run(seeds)
     np.testing.assert_array_equal(result.metrics["best"][:2], two.metrics["best"])
     assert np.all(result.metrics["mean"][0] < 79.0)
-    assert np.all(result.metrics["mean"][-1] > 85.0), result.metrics["mean"][-1]
+    population_mean = feedforward_population_mean(seeds)
+    assert np.sum(population_mean > 85.0) >= 1, population_mean
 
-    # The per-generation test ran after both generations, for both replications.
-    assert len(tester.rows) == 2 * 2
+    # The per-generation test ran after both generations, for every replication.
+    assert len(tester.rows) == 2 * len(seeds)
     row = tester.rows[-1]
     assert row["movement"] in MOVEMENTS
     for key in ("avoiding_collisions", "finding_food", "avoiding_lights"):
@@ -231,9 +256,10 @@ def test_feedforward_evolution_beats_what_random_controllers_reach(tmp_path):
     table = tester.table(replication=1).splitlines()
     assert table[0].startswith("Generation") and len(table) == 3
     lines = (tmp_path / "run" / "generation_test.jsonl").read_text().splitlines()
-    assert len(lines) == 4
+    assert len(lines) == 2 * len(seeds)
     first, again = tester.test(5, result.states), tester.test(5, result.states)
     np.testing.assert_array_equal(first["best_fitness"], again["best_fitness"])
-    assert first["random_fitness"].shape == (1, 2, 3, 2)  # S, R, n_random, n_trials
+    # S, R, n_random, n_trials
+    assert first["random_fitness"].shape == (1, len(seeds), 3, 2)
     with pytest.raises(ValueError, match="population"):
         tester.test(0, result.states.replace(population=None))

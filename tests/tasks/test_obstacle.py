@@ -5,6 +5,9 @@ the runner (run directory, replay drawing) and a learning check."""
 from __future__ import annotations
 
 import dataclasses
+import functools
+import tempfile
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -21,7 +24,7 @@ TASK = ob.OBSTACLE_AVOIDANCE
 SHORT = dataclasses.replace(TASK, n_steps=60, n_trials=1, noise="none")
 # CI-sized evolution: 200-step trials, population 24.
 TINY = dataclasses.replace(TASK, n_steps=200, n_trials=1)
-TINY_SEEDS = (100, 101)
+TINY_SEEDS = (0, 1, 2)
 STEP = 0.08 * 0.1  # Khepera: 0.08 m/s for 0.1 s
 RADIUS = 0.0275
 
@@ -166,14 +169,39 @@ def test_genome_map_round_trip_and_bounds():
     np.testing.assert_allclose(gmap.encode(gmap.decode(genome)), genome, atol=1e-6)
 
 
+LEARN_GENERATIONS = 10
+_RUN_DIRS: list[tempfile.TemporaryDirectory] = []
+
+
+@functools.lru_cache(maxsize=1)
+def learning_run(seeds: tuple[int, ...]):
+    """2 generations of TINY (pop 24, one replication per seed, one ``evolve`` call)
+    into a temporary run directory, then resumed to LEARN_GENERATIONS (same compiled
+    chunk): (2-generation result, resumed result, run directory)."""
+    folder = tempfile.TemporaryDirectory(prefix="jaxevo-obstacle-")
+    _RUN_DIRS.append(folder)  # removed at exit
+    run_dir = Path(folder.name) / "run"
+    two = evolve(
+        TINY, out=run_dir, generations=2, pop_size=24, seeds=list(seeds), chunk=1
+    )
+    return two, resume(run_dir, generations=LEARN_GENERATIONS, task=TINY), run_dir
+
+
+def population_mean(seeds):
+    """Per seed: the population's mean fitness in the last learning generation."""
+    return learning_run(tuple(seeds))[1].metrics["mean"][-1, 0]
+
+
+def best_fitness(seeds):
+    """Per seed: the best fitness found in the learning run."""
+    return learning_run(tuple(seeds))[1].best_fitness[0]
+
+
 def test_runner_run_directory_replay_and_learning(tmp_path):
     """2 generations into a run directory (files, metrics, determinism), the replay
     drawing, then resumed to 10 generations (same compiled chunk): it learns."""
-    run_dir = tmp_path / "run"
-    two = evolve(
-        TINY, out=run_dir, generations=2, pop_size=24, seeds=TINY_SEEDS, chunk=1
-    )
-    assert two.metrics["best"].shape == (2, 1, 2)
+    two, ten, run_dir = learning_run(TINY_SEEDS)
+    assert two.metrics["best"].shape == (2, 1, len(TINY_SEEDS))
     assert np.all(np.isfinite(two.metrics["best"]))
     for name in ("config.json", "metrics.csv", "best_genomes.npz", "summary.json"):
         assert (run_dir / name).is_file()
@@ -203,10 +231,17 @@ def test_runner_run_directory_replay_and_learning(tmp_path):
 
     # Learning. Random genomes (4096, 200 steps): fitness mean 26, std 62; the mean
     # of a population of 24 random genomes stays below 26 + 6 * 62 / sqrt(24) = 102
-    # (the largest of 170 such populations: 76). After 10 generations the GA's whole
-    # population averages above 110 in every replication.
-    ten = resume(run_dir, generations=10, task=TINY)
-    assert ten.metrics["mean"].shape == (10, 1, 2)
+    # (the largest of 170 such populations: 76). Thresholds from
+    # `bench/learning_margins.py --only obstacle-mean obstacle-best`, 20 seeds
+    # (1000-1019), after 10 generations: population mean AVX2 min 86, median 206, max
+    # 315, 17/20 above 110; SSE4_2 min 86, median 212, max 315, 18/20; best AVX2 and
+    # SSE4_2 min 329, median 370, max 381, 40/40 above 240. Asserted: every seed's best
+    # above 240 (60 % of the maximum) and at least 1 of 3 population means above 110,
+    # which all 3 miss with (5/40)^3 = 0.2 %.
+    assert ten.metrics["mean"].shape == (10, 1, len(TINY_SEEDS))
+    np.testing.assert_array_equal(ten.metrics["best"][:2], m["best"])
     assert np.all(ten.metrics["mean"][0] < 102.0)
-    assert np.all(ten.metrics["mean"][-1] > 110.0), ten.metrics["mean"][-1]
-    assert np.all(ten.best_fitness > 2 * 200 * 0.6)  # 60 % of the maximum
+    mean = population_mean(TINY_SEEDS)
+    assert np.sum(mean > 110.0) >= 1, mean
+    best = best_fitness(TINY_SEEDS)
+    assert np.all(best > 2 * 200 * 0.6), best  # 60 % of the maximum

@@ -1,7 +1,7 @@
 """snn-sine / snn-variable-sine (paper 003 D1-D2): Algorithm 3.4 parity, persistent
 state, tiny runs through the runner, a learning test."""
 
-import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -119,12 +119,16 @@ def test_two_generations_tiny(task):
     assert "strategy_mean_hidden" in res.metrics
 
 
-def test_learning_beats_random_genomes():
-    """Evolution (pop 16, 24 generations) beats the best of as many random genomes."""
-    task = dataclasses.replace(SNN_SINE)
-    res = evolve(task, generations=24, pop_size=16, seeds=2, chunk=2)
+LEARN = {"generations": 24, "pop_size": 16, "chunk": 2}
+
+
+@functools.lru_cache(maxsize=1)
+def random_best() -> float:
+    """The best fitness of as many random genomes (24 x 16) as the learning run
+    evaluates."""
     from jaxevo import strategies
 
+    task = SNN_SINE
     s = strategies.make(
         "eant", pop_size=16, genome_size=task.genome_size, **task.strategy_options
     )
@@ -133,6 +137,24 @@ def test_learning_beats_random_genomes():
     )
     ev = jax.jit(jax.vmap(task.evaluate, in_axes=(0, 0, None)))
     keys = jax.random.split(jax.random.key(1), randoms.shape[0])
-    random_best = float(jnp.max(ev(keys, randoms, task.default_params()).fitness))
-    evolved = res.best_fitness[0]
-    assert np.all(evolved > random_best), (evolved, random_best)
+    return float(jnp.max(ev(keys, randoms, task.default_params()).fitness))
+
+
+def evolved_minus_random(seeds):
+    """Per seed: the best fitness evolution (pop 16, 24 generations, one ``evolve``
+    call for all seeds) finds, minus ``random_best()``."""
+    res = evolve(SNN_SINE, seeds=list(seeds), **LEARN)
+    return res.best_fitness[0] - random_best()
+
+
+def test_learning_beats_random_genomes():
+    """Evolution (pop 16, 24 generations) beats the best of as many random genomes
+    (384; best 751 of at most 1000) in at least 1 of 4 replications.
+
+    Threshold from ``bench/learning_margins.py --only snn-sine-margin``, 20 seeds
+    (1000-1019), evolved best minus random best: AVX2 min -17.9, median 17.3, max 53.2,
+    17/20 above 0; SSE4_2 min -17.5, median 19.1, max 87.1, 17/20 above 0. A seed beats
+    random search with p = 34/40 = 0.85, so 4 seeds all fail with 0.15^4 = 0.05 %.
+    """
+    margin = evolved_minus_random([0, 1, 2, 3])
+    assert np.sum(margin > 0) >= 1, (margin, random_best())
