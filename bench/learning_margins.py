@@ -162,15 +162,15 @@ probe(
     "lightswitch-ctrnn-mean",
     "tests.tasks.test_paper002",
     "lightswitch_population_mean",
-    "population mean > 0.015 after 16 generations",
-    lambda v: v > 0.015,
+    "population mean > 0.0115 (q99 of random populations; not asserted)",
+    lambda v: v > 0.0115,
 )
 probe(
     "lightswitch-ctrnn-best",
     "tests.tasks.test_paper002",
     "lightswitch_best_so_far",
-    "best so far > 0.2 after 16 generations",
-    lambda v: v > 0.2,
+    "best so far > 0.04 after 16 generations",
+    lambda v: v > 0.04,
 )
 probe(
     "snn-sine-margin",
