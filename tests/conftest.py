@@ -14,3 +14,17 @@ os.environ.setdefault(
     os.path.join(tempfile.gettempdir(), f"jaxevo-test-xla-cache-{os.getuid()}"),
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (a long evolution or many subprocesses) run only with
+    ``JAXEVO_SLOW_TESTS=1``, so that the default suite stays within 10 minutes on 2
+    CPU cores."""
+    if os.environ.get("JAXEVO_SLOW_TESTS"):
+        return
+    import pytest
+
+    skip = pytest.mark.skip(reason="slow: set JAXEVO_SLOW_TESTS=1 to run it")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -48,6 +48,7 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_environment_mistakes_are_one_line_and_exit_2(tmp_path):
     """Subprocesses (JAX starts once per process), run concurrently."""
     run = ["run", "toy-reach", "--out", str(tmp_path / "o")]

@@ -29,7 +29,13 @@ EXPECTED = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.slow) if n == "08_maze_qd.ipynb" else n
+        for n in sorted(EXPECTED)
+    ],
+)
 def test_notebook_runs(name, tmp_path, monkeypatch):
     check_notebook(name, *EXPECTED[name], tmp_path, monkeypatch)
 

@@ -226,6 +226,7 @@ def test_bad_coevolution_input_is_one_value_error_line(make_it, message):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.learning
 def test_toy_pursuit_pursuers_beat_every_generations_evaders():
     # bench/coevo_thresholds.py, these settings, seeds 0-19: the pursuers' master-score
     # gain (mean of the last 3 generations minus generation 0) was min -0.022, median

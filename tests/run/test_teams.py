@@ -129,6 +129,7 @@ def team_run():
     return evolve("toy-team", **LEARN)
 
 
+@pytest.mark.learning
 def test_toy_team_learns(team_run):
     # bench/coevo_thresholds.py, these settings, seeds 0-19: the gain of the
     # generation-mean team fitness, mean(team_mean[-3:]) - team_mean[0], was
@@ -138,6 +139,7 @@ def test_toy_team_learns(team_run):
     assert np.all(gain > 0.15), gain
 
 
+@pytest.mark.slow
 def test_two_devices_are_bit_identical(team_run, tmp_path):
     # 16 teams split 8 + 8 over a mesh of 2 fake CPU devices: bit-identical.
     code = (

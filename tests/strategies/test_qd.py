@@ -371,6 +371,7 @@ GRAPH = dict(max_nodes=5, n_inputs=2, n_outputs=1)
 GSPEC = GraphSpec(**GRAPH)
 
 
+@pytest.mark.slow
 def test_graph_genomes_evolve_topology_under_map_elites():
     """QD with topology evolution: the descriptor is (hidden neurons, links) of the
     decoded graph; the archive fills cells of several sizes, every genome stays a

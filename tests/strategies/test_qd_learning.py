@@ -15,8 +15,11 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxevo.strategies as S
+
+pytestmark = pytest.mark.learning
 
 TRAP, GOAL, RADIUS = jnp.array([-3.0, 0.0]), jnp.array([3.0, 0.0]), 0.5
 GENS = 60

@@ -57,6 +57,8 @@ def test_terms_match_numpy():
     assert want >= 0.5 and got == want
 
 
+@pytest.mark.learning
+@pytest.mark.slow
 def test_runner_replay_and_a_small_swarm_learns_to_aggregate(tmp_path):
     """8 generations into a run directory, the replay drawing (PNG, GIF), and the
     learning check against random controllers (generation 0)."""

@@ -221,6 +221,7 @@ def feedforward_population_mean(seeds):
     return feedforward_learning_run(tuple(seeds)).metrics["mean"][-1, 0]
 
 
+@pytest.mark.learning
 def test_feedforward_evolution_beats_what_random_controllers_reach(tmp_path):
     # Random genomes (4096, 200 steps): fitness mean 29, std 41; a population of 24
     # random genomes averages below 29 + 6 * 41 / sqrt(24) = 79 (largest of 170 such

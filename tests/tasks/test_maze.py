@@ -117,6 +117,7 @@ def test_maze_tasks_run_map_elites_from_their_defaults():
         assert strategy.accepts_descriptors and strategy.n_descriptors == 2
 
 
+@pytest.mark.learning
 def test_novelty_search_solves_the_trap_maze_more_often_than_fitness():
     """Learning test: Lehman & Stanley's result on the small trap maze.
 

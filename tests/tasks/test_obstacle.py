@@ -197,6 +197,7 @@ def best_fitness(seeds):
     return learning_run(tuple(seeds))[1].best_fitness[0]
 
 
+@pytest.mark.learning
 def test_runner_run_directory_replay_and_learning(tmp_path):
     """2 generations into a run directory (files, metrics, determinism), the replay
     drawing, then resumed to 10 generations (same compiled chunk): it learns."""

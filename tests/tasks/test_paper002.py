@@ -461,6 +461,7 @@ def test_pnn_tasks_run_two_generations_through_the_runner(name):
     check_two_generations(result, task)
 
 
+@pytest.mark.learning
 def test_rl_ctrnn_runs_and_learns_beyond_random_controllers(tmp_path):
     """Learning: 3072 random learning-size CTRNN genomes have mean fitness 0.002 (sd
     0.024, 1.2 % above 0); the mean of a random population of 24 has q99 0.022 (largest
@@ -487,6 +488,7 @@ def test_rl_ctrnn_runs_and_learns_beyond_random_controllers(tmp_path):
     assert np.sum(best > 0.3) >= 1, best
 
 
+@pytest.mark.learning
 def test_lightswitch_ctrnn_runs_learns_and_passes_the_c3_tests(tmp_path):
     """Learning: 3072 random learning-size CTRNN genomes have mean fitness 0.0012 (sd
     0.013, 1.3 % above 0): a random population of 24 holds a scoring genome with

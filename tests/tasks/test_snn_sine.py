@@ -147,6 +147,7 @@ def evolved_minus_random(seeds):
     return res.best_fitness[0] - random_best()
 
 
+@pytest.mark.learning
 def test_learning_beats_random_genomes():
     """Evolution (pop 16, 24 generations) beats the best of as many random genomes
     (384; best 751 of at most 1000) in at least 1 of 4 replications.

@@ -114,6 +114,8 @@ def test_medea_without_neighbours_falls_silent():
         run_online(jax.random.key(0), task, 0)
 
 
+@pytest.mark.learning
+@pytest.mark.slow
 def test_predator_prey_arms_race():
     # bench/coevo_thresholds.py, these settings, seeds 0-19: the predators'
     # master-score gain (mean of the last 3 generations minus generation 0) was
@@ -130,6 +132,8 @@ def test_predator_prey_arms_race():
     assert gain.mean() > 0.03, gain
 
 
+@pytest.mark.learning
+@pytest.mark.slow
 def test_collective_foraging_learns():
     # bench/coevo_thresholds.py, these settings, seeds 0-19: the gain of the
     # generation-mean team fitness, mean(team_mean[-3:]) - team_mean[0], was min 13.8,
