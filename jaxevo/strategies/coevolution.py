@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from functools import partial
-from typing import Any
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -75,6 +75,12 @@ class Pair:
     b: Strategy
     names: tuple[str, str] = ("a", "b")
     hall_of_fame: int = 10
+
+    #: matches credit each individual its mean score: no per-module credit,
+    #: descriptors or objectives are read (the runner gathers none of them).
+    accepts_module_fitness: ClassVar[bool] = False
+    accepts_descriptors: ClassVar[bool] = False
+    accepts_objectives: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         if self.a.pop_size != self.b.pop_size:

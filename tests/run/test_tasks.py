@@ -23,7 +23,8 @@ def test_builtin_toy_tasks_are_registered():
 
 def test_get_unknown_lists_valid_names():
     with pytest.raises(
-        ValueError, match="unknown task 'nope'.*toy-bits, toy-qd, toy-reach"
+        ValueError,
+        match="unknown task 'nope'.*toy-bits, toy-pursuit, toy-qd, toy-reach",
     ):
         tasks.get("nope")
 
