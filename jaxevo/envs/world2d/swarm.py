@@ -440,6 +440,26 @@ def reset(
     return _state(x, y, heading, light_on, config)
 
 
+def _robots(state: SwarmState) -> WorldState:
+    """The K robots as a ``WorldState`` with a leading axis K (shared fields
+    broadcast), for running the single-robot functions under ``vmap``.
+
+    The one-robot case goes through ``vmap`` over an axis of size 1 rather than
+    ``state.x[0]`` / ``x[None]``: with the (K,) = (1,) fields carried through a
+    caller's ``scan``, XLA CPU otherwise fuses a copy of the whole swept-collision
+    computation into the sensor fusion (about 14x slower on CPU)."""
+    k = state.x.shape[-1]
+    return WorldState(
+        x=state.x,
+        y=state.y,
+        heading=state.heading,
+        light_on=jnp.broadcast_to(state.light_on, (k, *state.light_on.shape)),
+        t=jnp.broadcast_to(state.t, (k,)),
+        collided=state.collided,
+        n_collisions=state.n_collisions,
+    )
+
+
 def _comm(state: SwarmState, params: SwarmParams, config: SwarmConfig):
     k = config.n_robots
     if config.comm == "none":
@@ -473,8 +493,9 @@ def observe(
     k, wc = config.n_robots, config.world
     comm, heard = _comm(state, params, config)
     if k == 1:
-        obs = W.observe(key, state.robot(0), params.world, wc)
-        obs = jax.tree_util.tree_map(lambda v: v[None], obs)
+        obs = jax.vmap(lambda kk, one: W.observe(kk, one, params.world, wc))(
+            key[None], _robots(state)
+        )
         return SwarmObs(
             ir=obs.ir,
             light=obs.light,
@@ -555,10 +576,10 @@ def advance(
     )
     arena, robot = params.world.arena, params.world.robot
     if k == 1:
-        one, info = W.advance(state.robot(0), wheel_commands[0], params.world, wc)
-        info = jax.tree_util.tree_map(lambda v: v[None], info)
-        x, y, heading = one.x[None], one.y[None], one.heading[None]
-        collided = one.collided[None]
+        one, info = jax.vmap(lambda r, c: W.advance(r, c, params.world, wc))(
+            _robots(state), wheel_commands
+        )
+        x, y, heading, collided = one.x, one.y, one.heading, one.collided
         robot_collided = jnp.zeros((1,), bool)
         out = SwarmInfo(
             collided=collided,
