@@ -42,9 +42,9 @@ so a robot-step costs a + b K and an arena-step K (a + b K): the robot-robot sen
 and collisions are O(K^2) per arena, and robot-steps/s at a fixed total falls like
 1 / (a + b K) once b K dominates a (a ~ 9.4e3 flop, b ~ 300 flop with one contact
 round). LEDs, the camera and comm are off in these rows (each adds O(K) per robot).
-K = 1 runs the single-robot code (``Swarm`` delegates to ``World``); the row "pop=N
-(World, the K=1 peer)" of ``--swarm-only`` is its peer (measured 10x faster, not yet
-explained: bench/RESULTS.md).
+K = 1 runs the single-robot code (``Swarm`` runs the ``World`` functions under ``vmap``
+over its one robot); the row "pop=N (World, the K=1 peer)" of ``--swarm-only`` is its
+peer (K = 1 at 0.96x of it on CPU: bench/RESULTS.md).
 """
 
 from __future__ import annotations
