@@ -48,10 +48,9 @@ in full. ``info.collided`` is the wall / cylinder contact (as for one robot),
 Cost per arena and step: the robot-robot terms are O(K^2) (each of K robots casts its
 rays against K - 1 circles; collisions test K^2 pairs per round); see
 ``bench/world2d.py``. With ``n_robots=1`` every function runs the single-robot code
-(``world.reset`` / ``observe`` / ``advance``), so its results are bit for bit those of
-``World`` (the key is used as ``World`` uses it); its closed-loop rollout in
-``bench/world2d.py`` nevertheless measured 10x slower than ``World``'s (not yet
-explained, ``bench/RESULTS.md``), so use ``World`` for one robot per arena.
+(``world.reset`` / ``observe`` / ``advance``, under ``vmap`` over the one robot), so
+its results are bit for bit those of ``World`` (the key is used as ``World`` uses it)
+and its closed-loop rollout in ``bench/world2d.py`` runs at ``World``'s speed.
 
 Reset: without explicit ``poses``, robot k (in order) takes the first of
 ``reset_tries`` random candidates in ``arena.start_region`` that is clear of walls
