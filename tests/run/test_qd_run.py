@@ -88,3 +88,33 @@ def test_strategy_needing_descriptors_refuses_a_task_without(tmp_path, capsys):
             strategy_options={"descriptor_low": (0, 0, 0),
                               "descriptor_high": (1, 1, 1), "cells": 2},
         )  # fmt: skip
+
+
+@pytest.mark.learning
+def test_nsga2_through_the_runner_improves_the_front_and_resumes(tmp_path):
+    """NSGA-II on toy-qd's two ZDT1 objectives through ``evolve``: the objectives reach
+    ``tell`` through the replication vmap, the hypervolume metric is logged per
+    generation and grows, the Pareto plot is drawn, and a cut run resumes bit-exactly.
+
+    Hypervolume of the first front, reference (-1.1, -11): measured with these settings
+    and ``seeds=20`` (AVX2 and SSE4_2 alike), generation 0 7.0-9.0 (16 random genomes),
+    gain over the 8 generations min 1.38, median 1.80, 20 of 20 > 0. Asserted: a gain
+    > 0.5 in each of the 2 replications run here."""
+    kw = dict(
+        generations=8, pop_size=16, seeds=2, chunk=4, strategy="nsga2",
+        strategy_options={"hv_reference": (-1.1, -11.0)},
+    )  # fmt: skip
+    out = tmp_path / "run"
+    result = evolve("toy-qd", out=out, **kw)
+    names, metrics = rundir.read_metrics(out / rundir.METRICS)
+    assert "strategy_hypervolume" in names
+    hv = np.asarray(result.metrics["strategy_hypervolume"])[:, 0]  # (gens, seeds)
+    assert hv.shape == (8, 2) and np.all(np.isfinite(hv))
+    assert np.all(hv[-1] - hv[0] > 0.5), hv
+    assert (out / rundir.PLOTS / "pareto.png").stat().st_size > 1000
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        evolve("toy-qd", out=cut, callbacks=[_StopAfter(4)], **kw)
+    resumed = resume(cut)
+    for name in result.metrics:
+        assert np.array_equal(result.metrics[name], resumed.metrics[name]), name
