@@ -165,9 +165,17 @@ def child_main(argv: Sequence[str]) -> int:
 
 # ----------------------------------------------------------------- parent side
 def child_env(cache_dir: str | Path | None = None) -> dict[str, str]:
-    """Environment of the children: CPU, this repository first, a shared XLA cache."""
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    """Environment of the children: CPU, this repository first, a shared XLA cache,
+    this process's ``XLA_FLAGS`` without a forced device count (so that an ISA flag
+    such as ``--xla_cpu_max_isa`` reaches the children that are compared with this
+    process's results)."""
+    env = dict(os.environ)
     env.update(
+        XLA_FLAGS=" ".join(
+            flag
+            for flag in os.environ.get("XLA_FLAGS", "").split()
+            if not flag.startswith("--xla_force_host_platform_device_count")
+        ),
         PYTHONPATH=str(ROOT),
         JAX_PLATFORMS="cpu",
         JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",

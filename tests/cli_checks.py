@@ -1,5 +1,6 @@
 """Checks shared by the CLI and bad-input tests: run-directory snapshots, error exits."""
 
+import os
 import re
 from pathlib import Path
 
@@ -28,3 +29,15 @@ def expect_error(capsys, argv, pattern, *, stdout_empty: bool = False):
     assert "Traceback" not in captured.err
     if stdout_empty:
         assert captured.out == "", captured.out
+
+
+def inherited_xla_flags(*extra: str) -> str:
+    """This process's ``XLA_FLAGS`` without a forced CPU device count, plus ``extra``:
+    a subprocess whose result is compared bit for bit with this process's must run
+    the same code, so flags such as ``--xla_cpu_max_isa`` are passed on."""
+    kept = [
+        flag
+        for flag in os.environ.get("XLA_FLAGS", "").split()
+        if not flag.startswith("--xla_force_host_platform_device_count")
+    ]
+    return " ".join([*kept, *extra])

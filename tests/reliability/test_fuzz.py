@@ -137,10 +137,12 @@ def test_fuzzed_genomes_through_every_task_and_its_strategy(name):
     strategy = make_strategy(config, task)
     state = strategy.init(jax.random.key(1), strategy.default_params())
     state, metrics = strategy.tell(state, jnp.asarray(genomes), jnp.asarray(fitness))
+    # Out-of-bounds extremes (1e30, F32_MAX) may overflow to a non-finite fitness or
+    # not, depending on the CPU's vector ISA (FMA or not): either way they count as
+    # invalid; a bit or graph genome is never invalid.
     expected_invalid = bad_gene | ~np.isfinite(fitness)
-    assert expected_invalid.sum() == (
-        bad_gene.sum() if task.genome_kind == "real" else 0
-    )
+    if task.genome_kind != "real":
+        assert expected_invalid.sum() == 0
     assert int(metrics["n_invalid"]) == expected_invalid.sum()
     assert _all_finite(metrics), metrics
     assert _all_finite(state), name

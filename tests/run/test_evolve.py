@@ -24,6 +24,7 @@ from PIL import Image
 from jaxevo import checkpoint
 from jaxevo.runner import evolve, load_config, make_config, resume, rundir
 from jaxevo.tasks import EvalResult, Task
+from tests.cli_checks import inherited_xla_flags
 
 ROOT = Path(__file__).resolve().parents[2]
 KW = dict(generations=12, pop_size=8, strategy="snes", chunk=4)
@@ -41,7 +42,12 @@ def _assert_same_run(a_metrics, b_metrics, a_genomes=None, b_genomes=None):
 
 def _env(**extra):
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", **extra)
+    env.update(
+        PYTHONPATH=str(ROOT),
+        JAX_PLATFORMS="cpu",
+        XLA_FLAGS=inherited_xla_flags(),
+        **extra,
+    )
     return env
 
 
@@ -404,7 +410,10 @@ def test_sigkill_mid_run_then_resume_is_bit_exact(tmp_path, cache_env):
 
 
 def test_four_fake_cpu_devices_equal_one_device(tmp_path, single_runs, cache_env):
-    env = dict(cache_env, XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    env = dict(
+        cache_env,
+        XLA_FLAGS=inherited_xla_flags("--xla_force_host_platform_device_count=4"),
+    )
     out = tmp_path / "four"
     base = [sys.executable, "-m", "jaxevo", "run", "toy-reach", "--generations", "12",
             "--seeds", str(N_SEEDS), "--sweep", "env.speed=" + ",".join(SPEEDS),

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from jaxevo.runner import evolve, rundir, sharding
+from tests.cli_checks import inherited_xla_flags
 
 ROOT = Path(__file__).resolve().parents[2]
 # CMA-ES, pop 8, 2 speeds x 2 seeds: one batched eigh of 4 matrices per generation.
@@ -34,9 +35,12 @@ TIMEOUT_S = 240
 
 
 def subprocess_env(**extra) -> dict:
-    """This process's environment (its compilation cache included) on CPU, without
-    any forced device count or thread-pool size of its own."""
+    """This process's environment (its compilation cache and other XLA flags
+    included) on CPU, without any forced device count or thread-pool size of its
+    own; ``XLA_FLAGS`` in ``extra`` are added to the inherited ones."""
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "NPROC")}
+    extra.setdefault("XLA_FLAGS", "")
+    extra["XLA_FLAGS"] = inherited_xla_flags(*extra["XLA_FLAGS"].split())
     env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", **extra)
     return env
 
