@@ -29,10 +29,14 @@ EXPECTED = {
 }
 
 
+# The two longest notebooks (2 minutes each on 2 CPU cores) run with JAXEVO_SLOW_TESTS=1.
+SLOW = ("04_structure.ipynb", "08_maze_qd.ipynb")
+
+
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(n, marks=pytest.mark.slow) if n == "08_maze_qd.ipynb" else n
+        pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
         for n in sorted(EXPECTED)
     ],
 )

@@ -5,6 +5,7 @@ import dataclasses
 
 import jax
 import numpy as np
+import pytest
 
 from jaxevo.genome import link_mask, vector_to_graph
 from jaxevo.runner import evolve
@@ -40,6 +41,7 @@ def test_a1_fitness_matches_reference_and_stops_at_bump():
     assert abs(float(fit.fitness) - ref) < 1e-3
 
 
+@pytest.mark.slow
 def test_phototaxis_seeded_from_a1_run_dir(tmp_path):
     a1 = dataclasses.replace(ENS3_OBSTACLE_AVOIDANCE, **TINY)
     res = evolve(a1, generations=2, pop_size=8, seeds=1, chunk=2, out=tmp_path / "a1")

@@ -25,7 +25,15 @@ def tiny(name):
     return dataclasses.replace(T.get(name), steps=20)
 
 
-@pytest.mark.parametrize("name", NAMES)
+# One organism through the runner in the default suite; the other three (75-90 s
+# each on 2 CPU cores) run with JAXEVO_SLOW_TESTS=1.
+@pytest.mark.parametrize(
+    "name",
+    [
+        n if n == "organism-snake" else pytest.param(n, marks=pytest.mark.slow)
+        for n in NAMES
+    ],
+)
 def test_task_runs_two_generations_through_the_runner(name):
     task = tiny(name)
     result = evolve(task, **TINY)
