@@ -42,8 +42,8 @@ Choices the paper does not give *(reconstructed)*, all settable:
   feed-forward: ``W_hh = W_io = 0`` (not genes). All weights and biases in [-5, 5]
   (genes in [-1, 1], scaled); hidden state 0 at the start of each trial;
 * sensor noise: configured but switched off by default (``noise="none"``; with
-  ``noise="relative"`` every sensor reading gets ``env.sensors.noise_level`` = 5 %
-  relative noise): the paper does not say whether its simulated sensors were noisy;
+  ``noise="gaussian"`` or ``"uniform"`` every sensor reading x becomes
+  ``x * (1 + level * xi)``, ``level = env.sensors.noise_level`` = 5 %): the paper does not say whether its simulated sensors were noisy;
 * evaluation: ``n_trials`` = 2 trials of 1000 steps averaged; GA with population
   100, best 20 % x 5 copies, one elite, Gaussian mutation (EvoRobot*'s selection);
   ``--quick``: population 40, 15 generations, 2 trials of 400 steps.
@@ -197,7 +197,8 @@ class Foraging(Task):
         recurrent: hidden recurrence and direct input -> motor links (controller b).
         sqrt_term: ``"abs_diff"`` (sqrt|ml - mr|, default) or ``"paper"`` (sqrt|ml + mr|).
         w_max: weights and biases in ``[-w_max, w_max]``.
-        noise: sensor noise kind (relative, level ``env.sensors.noise_level``).
+        noise: sensor noise kind (``none``, ``uniform``, ``gaussian``; relative, level
+            ``env.sensors.noise_level``).
     """
 
     n_steps: int = 1000

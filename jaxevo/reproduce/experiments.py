@@ -36,6 +36,10 @@ class Experiment:
         generations: generations.
         pop_size: population (None = the task's).
         overrides: ``--set`` values.
+        strategy_options: static strategy options on top of the task's (e.g. the
+            GA's ``crossover``).
+        task_fields: static task fields on top of the registered task's (a task file
+            ``OUT/<paper>/<name>.task.py`` holds the variant, and the run keeps a copy).
         sweep: ``--sweep`` axes (their product are the sweep points).
         quick: apply the task's ``quick`` sizes (shorter rollouts).
         chunk: generations per compiled chunk.
@@ -51,6 +55,8 @@ class Experiment:
     generations: int
     pop_size: int | None = None
     overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    strategy_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    task_fields: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     sweep: Mapping[str, tuple] = dataclasses.field(default_factory=dict)
     quick: bool = False
     chunk: int = 10
@@ -73,6 +79,21 @@ D1_HYPOTHESES = {
     "d1-delete": {"strategy.rates.p_delete": (0.0, 0.2, 0.4)},
     "d1-sigma": {"strategy.rates.sigma_weight": (2.0, 0.3, 6.0)},
 }
+# Paper 001 leaves these open; each reading is run for both nets (the first entry of
+# each reading's pair: ``--set`` overrides, the second: static task fields, the third:
+# static strategy options). Light range: the default 0.3 m, shorter and longer.
+FORAGING_READINGS = {
+    "light-0.15": ({"env.sensors.light_range": 0.15}, {}, {}),
+    "light-0.5": ({"env.sensors.light_range": 0.5}, {}, {}),
+    "noise": ({}, {"noise": "gaussian"}, {}),
+    "fitness-printed": ({}, {"sqrt_term": "paper"}, {}),
+    "crossover": (
+        {"strategy.crossover_rate": 0.5},
+        {},
+        {"crossover": "single_point"},
+    ),
+}
+FORAGING_NETS = {"recurrent": "foraging-recurrent", "feedforward": "foraging-feedforward"}
 # ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
 # the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
 ENS3_COSTS = {
@@ -102,12 +123,30 @@ def _paper_scale() -> list[Experiment]:
         Experiment("001", name, name, 10, 30, 100, chunk=1, post="foraging")
         for name in ("foraging-recurrent", "foraging-feedforward")
     ]
+    readings = [
+        Experiment(
+            "001",
+            f"{net}-{reading}",
+            task,
+            10,
+            30,
+            100,
+            overrides=sets,
+            task_fields=fields,
+            strategy_options=options,
+            chunk=1,
+            post="foraging",
+        )
+        for reading, (sets, fields, options) in FORAGING_READINGS.items()
+        for net, task in FORAGING_NETS.items()
+    ]
     return [
         Experiment("003", "d1-snn-sine", "snn-sine", 40, 200, 100, chunk=20),
         *hypotheses,
         *rl,
         *light,
         *foraging,
+        *readings,
         Experiment(
             "003", "d2-variable-sine", "snn-variable-sine", 40, 200, 100, chunk=20
         ),

@@ -133,13 +133,33 @@ class FinalPopulation:
             )
 
 
+def experiment_task(exp: Experiment) -> Any:
+    """The task ``exp`` runs: the registered one with ``exp.task_fields`` applied."""
+    from jaxevo import tasks
+
+    task = tasks.get(exp.task)
+    return dataclasses.replace(task, **exp.task_fields) if exp.task_fields else task
+
+
+def task_file(out: str | Path, exp: Experiment) -> Path:
+    """Write the task file of an experiment with static task fields (the runner
+    copies it into the run directory)."""
+    path = Path(out) / exp.paper / f"{exp.name}.task.py"
+    fields = ", ".join(f"{k}={v!r}" for k, v in sorted(exp.task_fields.items()))
+    path.write_text(
+        f'"""{exp.key}: task {exp.task!r} with {fields} (written by jaxevo '
+        'reproduce)."""\n\nimport dataclasses\n\nfrom jaxevo import tasks\n\n'
+        f"TASK = dataclasses.replace(tasks.get({exp.task!r}), {fields})\n"
+    )
+    return path
+
+
 def _callbacks(exp: Experiment) -> list[Callable]:
     callbacks: list[Callable] = [FinalPopulation(exp.generations)]
     if exp.post == "foraging":
-        from jaxevo import tasks
         from jaxevo_tasks.foraging import GenerationTest
 
-        task = tasks.get(exp.task)
+        task = experiment_task(exp)
         callbacks.append(GenerationTest(task.quick_task() if exp.quick else task))
     return callbacks
 
@@ -206,11 +226,13 @@ def run_experiment(
     path.parent.mkdir(parents=True, exist_ok=True)
     started, t0, load_start = _utc(), time.perf_counter(), _load()
     log(f"reproduce: {exp.key}: running {exp.task} ({started})")
+    task = str(task_file(out, exp).resolve()) if exp.task_fields else exp.task
     config = make_config(
-        exp.task,
+        task,
         generations=exp.generations,
         pop_size=exp.pop_size,
         seeds=exp.seeds,
+        strategy_options=dict(exp.strategy_options),
         overrides=dict(exp.overrides),
         sweep={k: list(v) for k, v in exp.sweep.items()},
         chunk=exp.chunk,
