@@ -93,7 +93,10 @@ FORAGING_READINGS = {
         {"crossover": "single_point"},
     ),
 }
-FORAGING_NETS = {"recurrent": "foraging-recurrent", "feedforward": "foraging-feedforward"}
+FORAGING_NETS = {
+    "recurrent": "foraging-recurrent",
+    "feedforward": "foraging-feedforward",
+}
 # ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
 # the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
 ENS3_COSTS = {
