@@ -2,7 +2,8 @@
 
 Paper: the SNN-CPG organisms thesis, section 4.3 (tables 4.3-4.13), experiment
 D3. Tasks ``organism-snake`` (5 modules, 800 ticks per evaluation), ``organism-
-quadruped`` (7, 1000), ``organism-random`` (7-module random tree, 1000) and
+quadruped`` (7, 1000), ``organism-random`` (the thesis' 7-module random organism of
+table 4.9, 1000; ``organism="random-tree"`` draws a random tree from ``seed``) and
 ``organism-disrupted`` (5 modules, 1000 ticks; undocks into parts of 3 and 2 at
 ``task.undock_generation``, 10 by default, of 20 generations). Every module runs its
 own spiking network (``jaxevo.envs.organism.ModuleController``: 5 inputs = the four
@@ -75,8 +76,8 @@ from jaxevo.envs.organism import (
     locomotion_fitness,
     make,
     online_evolution,
+    preset_morphology,
 )
-from jaxevo.envs.organism.morphology import disrupted, quadruped, random_tree, snake
 from jaxevo.genome import (
     GraphSpec,
     RealEncoding,
@@ -119,18 +120,6 @@ def _environment(organism: str, seed: int, n_substeps: int):
     with jax.ensure_compile_time_eval():  # built eagerly even if first used in a trace
         env, _ = make(organism, seed=seed, n_substeps=n_substeps)
     return env
-
-
-@functools.cache
-def _morphology(organism: str, seed: int):
-    if organism == "snake":
-        return snake()
-    if organism == "quadruped":
-        return quadruped()
-    if organism == "random":
-        with jax.ensure_compile_time_eval():  # concrete key even inside a trace
-            return random_tree(jax.random.key(seed))
-    return disrupted()
 
 
 def _set_path(tree: Any, path: str, value: Any) -> Any:
@@ -211,7 +200,7 @@ class OrganismTask(Task):
     @property
     def n_modules(self) -> int:
         """Modules of the organism (no MuJoCo needed)."""
-        return _morphology(self.organism, self.seed).n_modules
+        return preset_morphology(self.organism, self.seed).n_modules
 
     @property
     def graph_spec(self) -> GraphSpec:
@@ -587,6 +576,120 @@ def run_mode(key: PRNGKey, task: OrganismTask, generations: int | None = None, *
     return runner(key, task, generations, **kw)
 
 
+ONLINE_RECORDS = "online_records.npz"
+# What a run directory of online replications keeps per slot (qpos is left out: at
+# 7 modules it is ~30 MB per run and the analysis needs the hinges only).
+ONLINE_KEEP = (
+    "fitness",
+    "module_fitness",
+    "best_so_far",
+    "undocked",
+    "com_xy",
+    "part_com_xy",
+    "commands",
+    "hinge",
+)
+
+
+def run_online_replications(
+    seeds: Any,
+    task: OrganismTask,
+    generations: int | None = None,
+    *,
+    pop_size: int | None = None,
+    strategy_params: Any = None,
+    params: OrganismTaskParams | None = None,
+) -> dict[str, np.ndarray]:
+    """``run_online`` of every seed (``jax.random.key(seed)``) in one compiled
+    program, ``vmap``-ed over the replications; replication ``r`` equals
+    ``run_online(jax.random.key(seeds[r]), task, ...)``.
+
+    Returns:
+      the ``ONLINE_KEEP`` records with a leading replication axis (R, G, ...).
+    """
+    generations = task.generations if generations is None else generations
+    strategy = task.make_strategy(None, pop_size)
+    params = task.default_params() if params is None else params
+    task.validate_params(params)
+    if strategy_params is None:
+        strategy_params = task.strategy_defaults(strategy)
+
+    def one(key):
+        k_init, k_run = jax.random.split(key)
+        state = strategy.init(k_init, strategy_params)
+        _, records = _online(k_run, task, strategy, state, params, generations, True)
+        return {name: records[name] for name in ONLINE_KEEP}
+
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+    return jax.device_get(jax.jit(jax.vmap(one))(keys))
+
+
+def write_online_run(
+    path: str | Path,
+    task: OrganismTask,
+    seeds: Any,
+    generations: int,
+    *,
+    pop_size: int | None = None,
+    strategy_params: Mapping[str, Any] | None = None,
+) -> dict[str, np.ndarray]:
+    """Run online replications and write them as a run directory.
+
+    ``config.json`` / ``summary.json`` / ``metrics.csv`` as the runner writes them
+    (metrics per generation and replication: ``best``, ``mean``, ``best_so_far`` and
+    ``module<m>_best``, the best credit of module m, which is its part's fitness once
+    undocked) and ``online_records.npz`` (``ONLINE_KEEP``, leading axis R).
+
+    Args:
+      strategy_params: dotted paths into the task's strategy params (e.g.
+        ``{"base.exploitation_steps": 5}``) on top of the task's defaults.
+    """
+    from jaxevo.runner import rundir
+
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    seeds = [int(s) for s in seeds]
+    pop_size = pop_size or task.pop_size
+    strategy = task.make_strategy(None, pop_size)
+    s_params = task.strategy_defaults(strategy)
+    for dotted, value in (strategy_params or {}).items():
+        s_params = _set_path(s_params, dotted, value)
+    records = run_online_replications(
+        seeds, task, generations, pop_size=pop_size, strategy_params=s_params
+    )
+    fitness = np.asarray(records["fitness"], np.float64)  # (R, G, P)
+    finite = np.where(np.isfinite(fitness), fitness, -np.inf)
+    modules = np.asarray(records["module_fitness"], np.float64)  # (R, G, P, M)
+    modules = np.where(np.isfinite(modules), modules, -np.inf)
+    metrics = {
+        "best": finite.max(-1),
+        "mean": np.nanmean(np.where(np.isfinite(fitness), fitness, np.nan), -1),
+        "best_so_far": np.asarray(records["best_so_far"], np.float64),
+    }
+    for m in range(modules.shape[-1]):
+        metrics[f"module{m}_best"] = modules[..., m].max(-1)
+    names = list(metrics)
+    # (R, G) -> (G, S=1, R), the runner's layout
+    table = {k: np.moveaxis(v, 0, -1)[:, None, :] for k, v in metrics.items()}
+    rundir.rewrite_metrics(path / rundir.METRICS, names, table)
+    rundir.write_json(
+        path / rundir.CONFIG,
+        {
+            "task": task.name,
+            "task_fields": {"encoding": task.encoding, "organism": task.organism},
+            "mode": "online",
+            "generations": generations,
+            "pop_size": pop_size,
+            "seeds": seeds,
+            "strategy": task.strategy,
+            "strategy_params": {k: v for k, v in (strategy_params or {}).items()},
+        },
+    )
+    rundir.write_json(path / rundir.SUMMARY, {"generations_done": generations})
+    np.savez_compressed(path / ONLINE_RECORDS, **records)
+    return records
+
+
 def plot_run(
     task: OrganismTask, result: Mapping[str, Any], out_dir: str | Path
 ) -> dict:
@@ -691,7 +794,11 @@ ORGANISM_QUADRUPED = register(
     _task("quadruped", 1000, "paper 003 D3: 7-module quadruped, per-module SNNs")
 )
 ORGANISM_RANDOM = register(
-    _task("random", 1000, "paper 003 D3: 7-module random tree, per-module SNNs")
+    _task(
+        "random",
+        1000,
+        "paper 003 D3: the thesis' 7-module random organism, per-module SNNs",
+    )
 )
 ORGANISM_DISRUPTED = register(
     _task(

@@ -44,7 +44,9 @@ class Experiment:
         quick: apply the task's ``quick`` sizes (shorter rollouts).
         chunk: generations per compiled chunk.
         post: ``"c3"`` (paper 002 tests after evolution), ``"foraging"`` (paper 001's
-            per-generation test) or ``""``.
+            per-generation test), ``"online"`` (paper 003's organisms: the thesis'
+            online evolution, never reset, instead of the runner; ``overrides``
+            ``strategy.*`` set the per-module strategy's params) or ``""``.
         reduced: smaller than the paper's settings.
     """
 
@@ -97,6 +99,18 @@ FORAGING_NETS = {
     "recurrent": "foraging-recurrent",
     "feedforward": "foraging-feedforward",
 }
+# Paper 003 D3: the thesis' runs (tables 4.4-4.13): organism, generations,
+# exploitation steps, mutation probability; EANT-evolved module networks, online
+# evolution. The thesis documents 2 runs per organism (one of the disrupted one); we
+# run D3_REPLICATIONS of each.
+D3_REPLICATIONS = 4
+D3_RUNS = {
+    "d3-snake": ("snake", 30, 10, 0.3),
+    "d3-quadruped-e5": ("quadruped", 30, 5, 0.3),
+    "d3-quadruped-e10": ("quadruped", 30, 10, 0.3),
+    "d3-random": ("random", 30, 5, 0.5),
+    "d3-disrupted": ("disrupted", 20, 5, 0.3),
+}
 # ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
 # the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
 ENS3_COSTS = {
@@ -125,6 +139,23 @@ def _paper_scale() -> list[Experiment]:
     foraging = [
         Experiment("001", name, name, 10, 30, 100, chunk=1, post="foraging")
         for name in ("foraging-recurrent", "foraging-feedforward")
+    ]
+    organisms = [
+        Experiment(
+            "003",
+            name,
+            f"organism-{organism}",
+            D3_REPLICATIONS,
+            generations,
+            10,
+            overrides={
+                "strategy.base.exploitation_steps": exploitation,
+                "strategy.base.rates.p_weight": p_weight,
+            },
+            task_fields={"encoding": "graph"},
+            post="online",
+        )
+        for name, (organism, generations, exploitation, p_weight) in D3_RUNS.items()
     ]
     readings = [
         Experiment(
@@ -164,17 +195,7 @@ def _paper_scale() -> list[Experiment]:
             quick=True,
             reduced=True,
         ),
-        Experiment(
-            "003",
-            "d3-snake",
-            "organism-snake",
-            2,
-            6,
-            10,
-            quick=True,
-            chunk=1,
-            reduced=True,
-        ),
+        *organisms,
     ]
 
 

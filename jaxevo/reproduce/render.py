@@ -39,7 +39,11 @@ INTROS = {
     ),
     "003": (
         "Tasks `snn-sine` (D1) and `snn-variable-sine` (D2) (`tasks/snn_sine.py`), "
-        "strategy `eant`; `organism-snake` (D3, `tasks/organism.py`) **reduced**. "
+        "strategy `eant`; the D3 organisms (`tasks/organism.py`) with EANT-evolved "
+        "module networks (`encoding=graph`) in the thesis' online evolution (one "
+        "organism, never reset), with the thesis' exploitation steps, mutation "
+        "probability and generations per organism; the thesis documents one or two "
+        "runs per organism, we run more replications of each. "
         "D1's phase schedule and input value are reconstructions (the thesis lists "
         "only D2's). The D1 hypotheses are sweeps of one setting each, all "
         "replications of a sweep in one call, each point against the task's default "
@@ -172,6 +176,14 @@ def _behaviour_table(table) -> list[str]:
     return out
 
 
+def _grid(table) -> list[str]:
+    out = ["", table["caption"], ""]
+    out.append("| " + " | ".join(table["header"]) + " |")
+    out.append("|" + " --- |" * len(table["header"]))
+    out += ["| " + " | ".join(cells) + " |" for cells in table["rows"]]
+    return out
+
+
 SWEEPS = {
     "d1-events": "EANT events (each a new neuron or link) per structural mutation",
     "d1-delete": "share of the structural events that delete a neuron or a link",
@@ -290,6 +302,8 @@ def render(values: Mapping[str, Any]) -> str:
                 lines += _c3_table(table)
             elif table["kind"] == "behaviour":
                 lines += _behaviour_table(table)
+            elif table["kind"] == "grid":
+                lines += _grid(table)
         lines += _sweeps(section.get("sweeps", []))
         for note in section.get("notes", []):
             lines += [

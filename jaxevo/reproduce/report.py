@@ -92,7 +92,8 @@ def load_runs(out: Path, scale: str) -> dict[str, Run | None]:
     found: dict[str, Run | None] = {}
     for exp in experiments(scale):
         path = runs.run_dir(out, exp)
-        found[exp.key] = Run(exp, path) if runs.is_done(path) else None
+        current = runs.is_done(path) and runs.is_current(path, exp)
+        found[exp.key] = Run(exp, path) if current else None
     return found
 
 
@@ -634,40 +635,13 @@ def paper003(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
             "best so far",
         )
         figures.append(("D1 and D2: best so far", "repro_paper003_sine.png"))
-    # D3: the snake
-    snake = found["003/d3-snake"]
-    claim = "D3 snake: replications whose best organism moves forward >= 5 cm "
-    claim += "(STRAIGHTON >= 0.5) by generation 2"
-    paper = "crawls after 2 generations"
-    if snake is None:
-        rows.append(not_run_row(claim, paper, "003/d3-snake"))
-    else:
-        best = np.asarray(snake.metrics["best_so_far"])[:, 0, :]
-        g = min(2, best.shape[0] - 1)
-        count = float((best[g] >= 0.5).sum())
-        n = best.shape[1]
-        rows.append(
-            row(
-                claim,
-                paper,
-                [count],
-                snake,
-                f"reproduced: {n} of {n}, qualitative: at least 1",
-                band_verdict(count, (n, n), (1, n)),
-                digits=0,
-                statistic="count",
-                extra=_fmt_spread(
-                    "final best STRAIGHTON", spread(snake.final_best()), 2
-                ),
-            )
-        )
-        curves_figure(
-            {"organism-snake": snake},
-            "best_so_far",
-            img / "repro_paper003_snake.png",
-            "best so far (STRAIGHTON)",
-        )
-        figures.append(("D3 snake: best so far", "repro_paper003_snake.png"))
+    from jaxevo.reproduce import organisms
+
+    d3 = organisms.section(found, img)
+    rows += d3["rows"]
+    tables += d3["tables"]
+    comparisons += d3["comparisons"]
+    figures += d3["figures"]
     return {
         "paper": "003",
         "rows": rows,
@@ -730,14 +704,7 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
             rows.append(not_run_row(claim, paper, key))
             continue
         behaviour = _behaviour(run)
-        first = next(
-            (
-                float(b["generation"])
-                for b in behaviour
-                if 2 * b["complete"] >= b["replications"]
-            ),
-            None,
-        )
+        first = _first_complete(behaviour)
         verdict = (
             NOT_REPRODUCED
             if first is None
@@ -777,7 +744,11 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
                 digits=1,
             )
         )
-    have = {k.split("/")[1]: r for k, r in found.items() if k.startswith("001/") and r}
+    readings, remark = _foraging_readings(found)
+    if readings is not None:
+        tables.append(readings)
+    main = ("001/foraging-recurrent", "001/foraging-feedforward")
+    have = {k.split("/")[1]: found[k] for k in main if found[k] is not None}
     if have:
         curves_figure(have, "best", img / "repro_paper001_fitness.png", "best fitness")
         figures.append(("best of each generation", "repro_paper001_fitness.png"))
@@ -786,8 +757,106 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         "rows": rows,
         "comparisons": comparisons,
         "tables": tables,
+        "remarks": [remark] if remark else [],
         "figures": figures,
     }
+
+
+# The paper: the recurrent net completes the task from about generation 3, the
+# feed-forward one from about 10; a reading matches when both are within 2.
+PAPER001_FIRST = {"recurrent": 3, "feedforward": 10}
+
+
+def _first_complete(behaviour: Sequence[Mapping[str, Any]]) -> int | None:
+    return next(
+        (b["generation"] for b in behaviour if 2 * b["complete"] >= b["replications"]),
+        None,
+    )
+
+
+def _foraging_readings(found: Mapping[str, Run | None]) -> tuple[dict | None, str]:
+    """The table of paper 001's open readings (each against the default run of the
+    same net) and the sentence naming the readings that match the paper."""
+    from jaxevo.reproduce.experiments import FORAGING_NETS, FORAGING_READINGS
+
+    cells, matches, missing = [], [], []
+    for reading in ("default", *FORAGING_READINGS):
+        first_of = {}
+        for net, task in FORAGING_NETS.items():
+            key = f"001/{task}" if reading == "default" else f"001/{net}-{reading}"
+            run = found.get(key)
+            if run is None:
+                missing.append(key)
+                continue
+            behaviour = _behaviour(run)
+            first = _first_complete(behaviour)
+            first_of[net] = first
+            last = run.last_generation()
+            versus = "-"
+            base = found.get(f"001/{task}")
+            if reading != "default" and base is not None:
+                test = mann_whitney(last, base.last_generation(), "two-sided")
+                versus = (
+                    f"{last.mean() - base.last_generation().mean():+.1f}, "
+                    f"r {test.rank_biserial:+.2f}, p {test.p:.3f}"
+                )
+            cells.append(
+                [
+                    reading,
+                    net,
+                    "never" if first is None else str(first),
+                    f"{max(b['complete'] for b in behaviour)}/"
+                    f"{behaviour[0]['replications']}",
+                    f"{last.mean():.1f} +- {last.std():.1f}",
+                    versus,
+                    f"{run.info['replications']} x {run.info['generations']} x pop "
+                    f"{run.info['pop']}; `{run.info['commit']}`",
+                ]
+            )
+        if len(first_of) == 2 and all(
+            first is not None and abs(first - PAPER001_FIRST[net]) <= 2
+            for net, first in first_of.items()
+        ):
+            matches.append(reading)
+    if not cells:
+        return None, ""
+    table = {
+        "kind": "grid",
+        "caption": "The readings the paper leaves open, each run for both nets "
+        "(light range 0.15 / 0.5 m instead of 0.3; 5 % Gaussian sensor noise; the "
+        "printed fitness sqrt(|ml + mr|) instead of sqrt(|ml - mr|); single-point "
+        "crossover at rate 0.5): the first generation whose elites complete the "
+        "task in at least half of the replications, the most replications "
+        "completing at any generation, the best fitness of the last generation and "
+        "its difference from the default reading of the same net (two-sided "
+        "Mann-Whitney U). Fitness values of readings that change the fitness or "
+        "the sensors are not comparable with the default's.",
+        "header": [
+            "reading",
+            "net",
+            "completed from",
+            "most completing",
+            "last-generation best",
+            "vs default",
+            "settings, commit",
+        ],
+        "rows": cells,
+    }
+    if missing:
+        remark = "Readings not run yet: " + ", ".join(missing) + "."
+    elif matches:
+        remark = (
+            "Readings under which the recurrent net completes the task from about "
+            "generation 3 and the feed-forward one from about 10 (both within 2): "
+            + ", ".join(matches)
+            + "."
+        )
+    else:
+        remark = (
+            "No reading tried makes the recurrent net complete the task from about "
+            "generation 3 and the feed-forward one from about 10 (both within 2)."
+        )
+    return table, remark
 
 
 # --------------------------------------------------------------------- paper 000

@@ -15,7 +15,9 @@ checkpoints, summary), plus:
 - ``reproduce.json``: the experiment, the machine, the commit of the code (taken when
   the process ran its first experiment), start and end time (UTC), wall seconds and
   the host's 1-minute load average at the start and the end; written last, so a directory without it is an unfinished run
-  (it is moved aside to ``NAME.unfinished-<time>`` and run again).
+  (it is moved aside to ``NAME.unfinished-<time>`` and run again); a finished one
+  whose settings differ from the experiment's today is moved to ``NAME.stale-<time>``
+  and run again, and the report never reads it.
 """
 
 from __future__ import annotations
@@ -51,6 +53,23 @@ def run_dir(out: str | Path, exp: Experiment) -> Path:
 def is_done(path: Path) -> bool:
     """Whether the run directory holds a finished experiment."""
     return (path / MARKER).is_file()
+
+
+def settings(exp: Experiment) -> dict[str, Any]:
+    """The experiment's settings as its marker stores them (JSON values)."""
+    return json.loads(json.dumps(dataclasses.asdict(exp)))
+
+
+def is_current(path: Path, exp: Experiment) -> bool:
+    """Whether the finished run directory ran ``exp`` with today's settings (a marker
+    written before a field existed counts as that field's default)."""
+    stored = json.loads((path / MARKER).read_text()).get("settings", {})
+    defaults = settings(
+        Experiment(exp.paper, exp.name, exp.task, exp.seeds, exp.generations)
+    )
+    return all(
+        stored.get(key, defaults[key]) == value for key, value in settings(exp).items()
+    )
 
 
 def _repo_root() -> Path:
@@ -207,25 +226,9 @@ def _reeval(path: Path) -> None:
     )
 
 
-def run_experiment(
-    exp: Experiment, out: str | Path, *, progress: bool = False, log=print
-) -> Path:
-    """Run ``exp`` into its run directory unless it is already finished there."""
+def _run(path: Path, exp: Experiment, out: str | Path, progress: bool) -> None:
     from jaxevo.runner import make_config, run
 
-    code = code_commit()
-    path = run_dir(out, exp)
-    if is_done(path):
-        log(f"reproduce: {exp.key}: finished before, kept ({path})")
-        return path
-    if path.exists():
-        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
-        aside = path.with_name(f"{path.name}.unfinished-{stamp}")
-        path.rename(aside)
-        log(f"reproduce: {exp.key}: an unfinished run moved to {aside}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    started, t0, load_start = _utc(), time.perf_counter(), _load()
-    log(f"reproduce: {exp.key}: running {exp.task} ({started})")
     task = str(task_file(out, exp).resolve()) if exp.task_fields else exp.task
     config = make_config(
         task,
@@ -239,6 +242,51 @@ def run_experiment(
         quick=exp.quick,
     )
     run(config, out=path, progress=progress, callbacks=_callbacks(exp))
+
+
+def _online(path: Path, exp: Experiment) -> None:
+    from jaxevo_tasks.organism import write_online_run
+
+    task = experiment_task(exp)
+    if exp.quick:
+        task = task.quick_task()
+    prefix = "strategy."
+    unknown = sorted(k for k in exp.overrides if not k.startswith(prefix))
+    if unknown:
+        raise ValueError(f"{exp.key}: online runs take strategy.* overrides only")
+    write_online_run(
+        path,
+        task,
+        range(exp.seeds),
+        exp.generations,
+        pop_size=exp.pop_size,
+        strategy_params={k[len(prefix) :]: v for k, v in exp.overrides.items()},
+    )
+
+
+def run_experiment(
+    exp: Experiment, out: str | Path, *, progress: bool = False, log=print
+) -> Path:
+    """Run ``exp`` into its run directory unless it is already finished there."""
+    code = code_commit()
+    path = run_dir(out, exp)
+    if is_done(path) and is_current(path, exp):
+        log(f"reproduce: {exp.key}: finished before, kept ({path})")
+        return path
+    if path.exists():
+        why = "stale" if is_done(path) else "unfinished"
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+        aside = path.with_name(f"{path.name}.{why}-{stamp}")
+        path.rename(aside)
+        reason = " (run with other settings)" if why == "stale" else ""
+        log(f"reproduce: {exp.key}: a {why} run{reason} moved to {aside}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    started, t0, load_start = _utc(), time.perf_counter(), _load()
+    log(f"reproduce: {exp.key}: running {exp.task} ({started})")
+    if exp.post == "online":
+        _online(path, exp)
+    else:
+        _run(path, exp, out, progress)
     if exp.post == "c3":
         _c3(path)
     elif exp.task.startswith("rl-"):
@@ -246,10 +294,7 @@ def run_experiment(
     wall = time.perf_counter() - t0
     marker = {
         "experiment": exp.key,
-        "settings": {
-            k: (dict(v) if isinstance(v, dict) else v)
-            for k, v in dataclasses.asdict(exp).items()
-        },
+        "settings": settings(exp),
         "machine": machine(),
         "commit": code,
         "started": started,

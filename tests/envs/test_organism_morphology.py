@@ -1,7 +1,7 @@
 """Organism morphologies, MJCF generation and fitness terms (no MJX compilation here).
 
 References: the paper's layouts (the SNN-CPG organisms thesis, tables 4.3 and 4.6,
-section 4.3.6), C MuJoCo's own forward kinematics for the hinge convention, and float64
+4.9, section 4.3.6), C MuJoCo's own forward kinematics for the hinge convention, and float64
 NumPy for STRAIGHTON / DISTANCE (Algorithms 3.2 and 3.3).
 """
 
@@ -22,7 +22,9 @@ from jaxevo.envs.organism import (
     distance,
     get_fitness,
     make,
+    preset_morphology,
     quadruped,
+    random_organism,
     random_tree,
     snake,
     straight_on,
@@ -34,7 +36,8 @@ from jaxevo.types import clean_fitness
 PRESETS = {
     "snake": snake(),
     "quadruped": quadruped(),
-    "random": random_tree(jax.random.key(0)),
+    "random": random_organism(),
+    "random-tree": random_tree(jax.random.key(0)),
     "disrupted": disrupted(),
     "mixed-axes": random_tree(jax.random.key(1), axes=("pitch", "yaw", "roll")),
     "quadruped-yaw-legs": quadruped(leg_axis="yaw"),
@@ -64,6 +67,19 @@ def test_paper_layouts():
         6: (1, 1),
         7: (1, -1),
     }
+    # table 4.9: 3 above 1; 1 2 4 in a row; 5, 6 (and 7, reconstructed) below 2
+    cells = dict(zip(range(1, 8), random_organism().grid_cells, strict=True))
+    assert cells == {
+        1: (-1, 0),
+        2: (0, 0),
+        3: (-1, 1),
+        4: (1, 0),
+        5: (0, -1),
+        6: (0, -2),
+        7: (0, -3),
+    }
+    assert preset_morphology("random") == random_organism()
+    assert preset_morphology("random-tree", 3) == random_tree(jax.random.key(3))
     d = disrupted()
     parts = [{i for i in range(5) if d.part_of[i] == p} for p in range(2)]
     assert parts == [{0, 1, 4}, {2, 3}]  # paper ids {1, 2, 5} and {3, 4}

@@ -127,3 +127,46 @@ def test_disrupted_task_undocks_at_its_generation_through_the_runner_hook():
     assert flags == [False, False, False, True, True, True]
     never = params.replace(undock_generation=jnp.asarray(-1, jnp.int32))
     assert not bool(task.at_generation(never, jnp.asarray(100, jnp.int32)).undocked)
+
+
+@pytest.mark.slow
+def test_online_replications_equal_single_runs_and_write_a_run_directory(tmp_path):
+    """The reproduction's driver: replications vmapped in one program are the
+    single ``run_online`` runs (up to the batched physics' float rounding, 1 generation
+    so that selection cannot amplify it), and the run directory reads back."""
+    from jaxevo.runner import rundir
+    from jaxevo_tasks.organism import ONLINE_RECORDS, run_online, write_online_run
+
+    task = dataclasses.replace(tiny("organism-snake"), encoding="graph")
+    overrides = {"base.exploitation_steps": 5, "base.rates.p_weight": 0.5}
+    records = write_online_run(
+        tmp_path, task, [3, 4], 1, pop_size=3, strategy_params=overrides
+    )
+    strategy = task.make_strategy(None, 3)
+    params = task.strategy_defaults(strategy)
+    assert int(params.base.exploitation_steps) == 10  # the task's, before overrides
+    for r, seed in enumerate([3, 4]):
+        single = run_online(
+            jax.random.key(seed),
+            task,
+            1,
+            pop_size=3,
+            strategy_params=params.replace(
+                base=params.base.replace(
+                    exploitation_steps=jnp.int32(5),
+                    rates=params.base.rates.replace(p_weight=jnp.float32(0.5)),
+                )
+            ),
+        )["records"]
+        for key in ("fitness", "hinge"):
+            np.testing.assert_allclose(records[key][r], single[key], atol=1e-3)
+    names, metrics = rundir.read_metrics(tmp_path / rundir.METRICS)
+    assert names[:3] == ["best", "mean", "best_so_far"]
+    assert len(names) == 3 + task.n_modules
+    best = np.asarray(records["fitness"]).max(-1)  # (R, G)
+    np.testing.assert_allclose(metrics["best"][:, 0, :], best.T, rtol=1e-6)
+    config = rundir.read_json(tmp_path / rundir.CONFIG)
+    assert config["mode"] == "online" and config["seeds"] == [3, 4]
+    assert config["strategy_params"] == overrides
+    with np.load(tmp_path / ONLINE_RECORDS) as saved:
+        assert saved["hinge"].shape == records["hinge"].shape

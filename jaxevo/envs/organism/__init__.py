@@ -41,6 +41,7 @@ from jaxevo.envs.organism.env import (  # noqa: E402
     OrganismParams,
     OrganismState,
     make,
+    preset_morphology,
 )
 from jaxevo.envs.organism.fitness import (  # noqa: E402
     FITNESS,
@@ -56,6 +57,7 @@ from jaxevo.envs.organism.morphology import (  # noqa: E402
     Morphology,
     disrupted,
     quadruped,
+    random_organism,
     random_tree,
     snake,
 )
@@ -80,7 +82,9 @@ __all__ = [
     "locomotion_fitness",
     "make",
     "online_evolution",
+    "preset_morphology",
     "quadruped",
+    "random_organism",
     "random_tree",
     "run_frames",
     "set_docked",

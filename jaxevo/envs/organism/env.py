@@ -47,6 +47,7 @@ from jaxevo.envs.organism.morphology import (
     Morphology,
     disrupted,
     quadruped,
+    random_organism,
     random_tree,
     snake,
 )
@@ -426,19 +427,23 @@ def _record_obs_info(
     return obs, info
 
 
-def _make_morphology(name: str, seed: int) -> Morphology:
+def preset_morphology(name: str, seed: int = 0) -> Morphology:
+    """The morphology of a preset of ``ORGANISMS`` (``seed``: the random tree's)."""
     if name == "snake":
         return snake()
     if name == "quadruped":
         return quadruped()
     if name == "random":
-        return random_tree(jax.random.key(seed))
+        return random_organism()
+    if name == "random-tree":
+        with jax.ensure_compile_time_eval():  # concrete key even inside a trace
+            return random_tree(jax.random.key(seed))
     if name == "disrupted":
         return disrupted()
     raise ValueError(f"unknown organism {name!r}; choose from {list(ORGANISMS)}.")
 
 
-ORGANISMS = ("snake", "quadruped", "random", "disrupted")
+ORGANISMS = ("snake", "quadruped", "random", "random-tree", "disrupted")
 
 
 def make(
@@ -447,8 +452,9 @@ def make(
     """A preset organism and its default params.
 
     Args:
-      name: one of ``ORGANISMS``: snake (5), quadruped (7), random (7, tree from
-        ``seed``), disrupted (5, undocks into 3 + 2).
+      name: one of ``ORGANISMS``: snake (5), quadruped (7), random (7, the thesis'
+        table 4.9), random-tree (7, a random tree from ``seed``), disrupted (5,
+        undocks into 3 + 2).
       seed: seed of the random tree (ignored by the other presets).
       **overrides: ``BodyConfig`` fields (e.g. ``n_substeps=5``, ``friction=0.8``).
     """
@@ -460,5 +466,5 @@ def make(
         raise ValueError(
             f"unknown BodyConfig field(s) {unknown}; valid: {sorted(fields)}."
         )
-    env = OrganismEnv.build(_make_morphology(name, seed), BodyConfig(**overrides))
+    env = OrganismEnv.build(preset_morphology(name, seed), BodyConfig(**overrides))
     return env, env.default_params()

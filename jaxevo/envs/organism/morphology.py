@@ -277,6 +277,26 @@ def disrupted(axis: str = "pitch") -> Morphology:
     return _morphology("disrupted", parent, face, axis, breakable)
 
 
+def random_organism(axis: str = "pitch") -> Morphology:
+    """The thesis' random organism (table 4.9), 7 modules; index = paper id - 1::
+
+        3 . .
+        1 2 4
+        . 5 .
+        . 6 .
+        . 7 .
+
+    Module 2 (index 1) is the root; 1 docks on its back face (so 1 faces -x), 4 on its
+    front, 3 on the right of 1 (up, as 1 faces -x), 5 on the right of 2 (down) and 6,
+    7 continue that line. *(reconstructed: the table's text keeps only ids 1-6 in
+    place; module 7 is put below 6, the "axis with the robots two to six" of the
+    thesis' discussion.)*
+    """
+    parent = [1, -1, 0, 1, 1, 4, 5]
+    face = [BACK, -1, RIGHT, FRONT, RIGHT, FRONT, FRONT]
+    return _morphology("random", parent, face, axis)
+
+
 def random_tree(
     key: jax.Array, n_modules: int = 7, axes: Sequence[str] = ("pitch",)
 ) -> Morphology:
