@@ -22,6 +22,17 @@ EXPECTED = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
+# Notebook 02 (70 s on 2 CPU cores) runs with JAXEVO_SLOW_TESTS=1; its tasks and the
+# C3 tests keep their own tests in tests/tasks/test_paper002.py.
+SLOW = ("02_ctrnn_vs_pnn.ipynb",)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+        for n in sorted(EXPECTED)
+    ],
+)
 def test_notebook_runs(name, tmp_path, monkeypatch):
     check_notebook(name, *EXPECTED[name], tmp_path, monkeypatch)

@@ -29,8 +29,9 @@ EXPECTED = {
 }
 
 
-# The two longest notebooks (2 minutes each on 2 CPU cores) run with JAXEVO_SLOW_TESTS=1.
-SLOW = ("04_structure.ipynb", "08_maze_qd.ipynb")
+# The longest notebooks (1-2 minutes each on 2 CPU cores) run with JAXEVO_SLOW_TESTS=1;
+# the organisms' runner path stays in the default suite through tests/tasks.
+SLOW = ("04_structure.ipynb", "06_organisms.ipynb", "08_maze_qd.ipynb")
 
 
 @pytest.mark.parametrize(

@@ -454,7 +454,12 @@ def lightswitch_best_so_far(seeds):
     return learning_run("lightswitch", tuple(seeds)).metrics["best_so_far"][-1, 0]
 
 
-@pytest.mark.parametrize("name", ["rl-pnn", "lightswitch-pnn"])
+@pytest.mark.parametrize(
+    "name",
+    # lightswitch-pnn (60 s) runs with JAXEVO_SLOW_TESTS=1: the same PNN through the
+    # runner as rl-pnn, and the light-switch learning test covers that task.
+    ["rl-pnn", pytest.param("lightswitch-pnn", marks=pytest.mark.slow)],
+)
 def test_pnn_tasks_run_two_generations_through_the_runner(name):
     task = TINY[name]
     result = evolve(task, generations=2, seeds=SEEDS[task.family], **RUN)
