@@ -9,7 +9,9 @@ variation, fitness-dependent number of copies, size costs from a generation on).
 
 The robot is the Khepera of ``jaxevo.envs.world2d`` in ENS3's growing arenas
 (``ens3_arena(level)``: 0 plain box ... 3 dead ends; each trial draws a level
-uniformly in ``0 .. params.level``). Output neurons 1 and 2 drive the left and right
+uniformly in ``0 .. params.level``; ``task.level_from`` schedules harder arenas
+during a run, e.g. ``[60, 80, 100]``: levels up to 1 from generation 60, 2 from 80,
+3 from 100). Output neurons 1 and 2 drive the left and right
 wheels (``out`` in [-1, 1] = fraction of the maximum speed). The recurrent state and
 the robot persist over the whole trial (reset once per trial, never per step). An
 evaluation stops when the robot bumps into an obstacle (``stop_on_collision``): that
@@ -21,7 +23,9 @@ a self-exciting loop (the simulator's sensors are noisy too; the paper gives no 
   ``m_i = max(out_i, 0)``; ``F = sum_t [alpha (m1 + m2) - beta |m1 - m2|]``
   *(reconstructed from the damaged equation)*, averaged over trials; the maximum is
   ``2 alpha T``.
-- ``ens3-phototaxis`` (A2): inputs 8 IR + the 6 front ambient light sensors (14);
+- ``ens3-phototaxis`` (A2): inputs 8 IR + the 8 ambient light sensors (16; the
+  paper's count is damaged: "8 + ?" light inputs, the scan's digit reads as a 6 or an 8,
+  and a Khepera has 8 ambient light sensors, the IR sensors in passive mode);
   ``F = sum_t [alpha L(t) - beta |L_l(t) - L_r(t)|]`` over four of the six front light
   sensors, ``L_l = l1 + l2``, ``L_r = l3 + l4`` (sensors 1-4 face forward; the paper's
   indices are damaged) *(reconstructed)*. Module expansion: the population is seeded
@@ -30,7 +34,7 @@ a self-exciting loop (the simulator's sensors are noisy too; the paper gives no 
   ``""`` for a minimal start); the new light inputs start unconnected.
 - ``ens3-fusion`` (A3): module fusion of an obstacle-avoidance module (``module_a``,
   IR -> motors) and a light-seeking module (``module_b``: ``"builtin"`` Braitenberg
-  light follower on the 6 light inputs, or an A2 run directory / genome whose 14
+  light follower on the 6 front light inputs, or an A2 run directory / genome whose 16
   inputs map onto the fused inputs); the light module's outputs become hidden neurons.
   Both modules are frozen (structure and weights); evolution adds only coupling links
   between them (no new neuron), with the A2 fitness.
@@ -86,7 +90,7 @@ from jaxevo.strategies import structure as _structure  # noqa: F401  (registers 
 from jaxevo.tasks import EvalResult, Task, check_int_fields, register
 
 N_IR = 8
-N_LIGHT = 6
+N_LIGHT = 8
 LEVELS = 4
 
 
@@ -96,6 +100,8 @@ class Ens3Params:
 
     env: WorldParams  # arena stacked over the 4 levels (leading axis 4)
     level: jax.Array  # int32: each trial draws a level uniformly in 0..level
+    level_from: jax.Array  # (3,) int32: generation from which level 1, 2, 3 is in
+    # the draw (the runner's ``at_generation`` raises ``level``; < 0: never)
     alpha: jax.Array  # weight of the speed (A1) / light (A2) term
     beta: jax.Array  # weight of the asymmetry term
     stop_on_collision: jax.Array  # bool: a bump ends the evaluation
@@ -177,10 +183,10 @@ def builtin_avoider(spec: GraphSpec) -> np.ndarray:
 
 
 def builtin_light_seeker() -> tuple[GraphSpec, np.ndarray]:
-    """A Braitenberg light follower on the 6 front light sensors (2 outputs)."""
-    spec = GraphSpec(max_nodes=8, n_inputs=N_LIGHT, n_outputs=2)
+    """A Braitenberg light follower on the 6 front of the 8 light sensors (2 outputs)."""
+    spec = GraphSpec(max_nodes=N_LIGHT + 2, n_inputs=N_LIGHT, n_outputs=2)
     left, right = spec.first_output, spec.first_output + 1
-    w = np.zeros((8, 8), np.float32)
+    w = np.zeros((N_LIGHT + 2, N_LIGHT + 2), np.float32)
     w[left, [3, 4, 5]] = 3.0  # light on the right speeds up the left wheel: turn right
     w[right, [0, 1, 2]] = 3.0
     w[left, left] = w[right, right] = 0.5
@@ -288,6 +294,7 @@ class Ens3ObstacleAvoidance(Task):
         return Ens3Params(
             env=_world_params(3 if self.light else 0, 0.05),
             level=jnp.asarray(0, jnp.int32),
+            level_from=jnp.full((LEVELS - 1,), -1, jnp.int32),
             alpha=jnp.float32(1.0),
             beta=jnp.float32(1.0),
             stop_on_collision=jnp.asarray(True),
@@ -300,6 +307,19 @@ class Ens3ObstacleAvoidance(Task):
             raise ValueError(
                 f"task.level must be in 0..{LEVELS - 1}, got {level.tolist()}"
             )
+        start = np.asarray(params.level_from)
+        if start.shape[-1:] != (LEVELS - 1,):
+            raise ValueError(
+                f"task.level_from must hold {LEVELS - 1} generations (levels 1.."
+                f"{LEVELS - 1}), got shape {start.shape}"
+            )
+
+    def at_generation(self, params: Ens3Params, generation) -> Ens3Params:
+        """The arenas grow harder during the run: from generation
+        ``level_from[k - 1]`` on (if >= 0) the trials draw levels up to k."""
+        due = (params.level_from >= 0) & (generation >= params.level_from)
+        scheduled = jnp.sum(due.astype(jnp.int32))
+        return params.replace(level=jnp.maximum(params.level, scheduled))
 
     def _sensors(self, obs) -> jax.Array:
         if self.light:
@@ -380,7 +400,7 @@ class Ens3ObstacleAvoidance(Task):
 
 @dataclasses.dataclass(frozen=True)
 class Ens3Phototaxis(Ens3ObstacleAvoidance):
-    """A2: find the light and stay there (8 IR + 6 light -> 2 motors), seeded from A1."""
+    """A2: find the light and stay there (8 IR + 8 light -> 2 motors), seeded from A1."""
 
     max_nodes: int = 30
     seed_from: str = "builtin"

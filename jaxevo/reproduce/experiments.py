@@ -111,12 +111,19 @@ D3_RUNS = {
     "d3-random": ("random", 30, 5, 0.5),
     "d3-disrupted": ("disrupted", 20, 5, 0.3),
 }
-# ENS3 at 200 steps per evaluation: the size costs of bench/topology_full.py scaled to
-# the evaluation length (neuron 20, link 2 per 1000 steps), raised from generation 40.
-ENS3_COSTS = {
-    "strategy.neuron_cost": 4.0,
-    "strategy.connection_cost": 0.4,
+# Paper 000 A1 as the paper ran it: 1000 steps, a start genome of input buffers and
+# outputs only (3 random links), harder arenas during the run (levels up to 1 from
+# generation 60, 2 from 80, 3 from 100 of 120) and the size costs in two steps (per
+# hidden neuron 5 and per link 0.5 from generation 40, four times that from 90; the
+# second step is the neuron 20 / link 2 per 1000 steps of bench/topology_full.py).
+A1_PAPER = {
+    "task.level_from": [60, 80, 100],
+    "strategy.n_initial": 3,
+    "strategy.neuron_cost": 5.0,
+    "strategy.connection_cost": 0.5,
     "strategy.cost_start": 40,
+    "strategy.cost_raise_start": 90,
+    "strategy.cost_raise_factor": 4.0,
 }
 
 
@@ -186,14 +193,13 @@ def _paper_scale() -> list[Experiment]:
         ),
         Experiment(
             "000",
-            "ens3-obstacle",
+            "a1-paper",
             "ens3-obstacle-avoidance",
-            4,
-            60,
+            10,
+            120,
             50,
-            overrides=ENS3_COSTS,
-            quick=True,
-            reduced=True,
+            overrides=A1_PAPER,
+            strategy_options={"start": "empty"},
         ),
         *organisms,
     ]
@@ -204,6 +210,10 @@ def _reduce(exp: Experiment, seeds: int, generations: int, pop: int) -> Experime
     overrides = dict(exp.overrides)
     if "strategy.cost_start" in overrides:
         overrides["strategy.cost_start"] = generations // 2
+    if "strategy.cost_raise_start" in overrides:
+        overrides["strategy.cost_raise_start"] = generations - 1
+    if "task.level_from" in overrides:
+        overrides["task.level_from"] = [generations] * 3
     return dataclasses.replace(
         exp,
         seeds=min(exp.seeds, seeds),

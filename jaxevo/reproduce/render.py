@@ -15,12 +15,15 @@ TITLES = {
 }
 INTROS = {
     "000": (
-        "Task `ens3-obstacle-avoidance` (`tasks/ens3.py`), strategy `ens3`. Run "
-        "**reduced** (shorter evaluations, fewer generations and replications than "
-        "the paper's). The fitness, start genome, mutation rates and fixed population "
-        "size are reconstructions (the paper's equations and figures are damaged); "
-        "they are listed in the task's docstring. The `obstacle-avoidance` task is a "
-        "fixed-topology GA on the same fitness, not ENS3."
+        "Task `ens3-obstacle-avoidance` (`tasks/ens3.py`), strategy `ens3`, as the "
+        "paper ran A1: 1000 steps per trial, a start genome of input buffers and "
+        "outputs only (a few random links), arenas made harder during the run and "
+        "the size costs raised in two steps (the schedule is in "
+        "`jaxevo/reproduce/experiments.py`). The fitness, mutation rates, cost "
+        "values and fixed population size are reconstructions (the paper's "
+        "equations and figures are damaged); they are listed in the task's "
+        "docstring. The `obstacle-avoidance` task is a fixed-topology GA on the "
+        "same fitness, not ENS3."
     ),
     "001": (
         "Tasks `foraging-recurrent` and `foraging-feedforward` (`tasks/foraging.py`), "

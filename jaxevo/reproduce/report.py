@@ -861,72 +861,107 @@ def _foraging_readings(found: Mapping[str, Run | None]) -> tuple[dict | None, st
 
 # --------------------------------------------------------------------- paper 000
 def paper000(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
-    """Paper 000 (ENS3, reduced) rows and figure."""
-    run = found["000/ens3-obstacle"]
+    """Paper 000 A1 rows (learning speed, growth then shrinking, the smallest good
+    network) and figures."""
+    run = found["000/a1-paper"]
     rows, figures = [], []
     claim = "A1: generations until the best reaches half the maximum fitness"
     paper = "~100 (simple arena; its threshold is not given)"
-    claim2 = "A1: hidden neurons of the smallest network with half the maximum "
-    claim2 += "fitness in the final populations, after the size costs are raised"
-    paper2 = "0 (fig. 3)"
+    claim2 = (
+        "A1: the best network grows hidden neurons before the size costs are raised "
+        "and ends with fewer (replications)"
+    )
+    paper2 = "~5 hidden / ~20 links, then shrinking (figs. 2-3, damaged)"
+    claim3 = "A1: hidden neurons of the smallest network with half the maximum "
+    claim3 += "fitness in the final populations, after the size costs are raised"
+    paper3 = "0 (fig. 3)"
     if run is None:
-        rows.append(not_run_row(claim, paper, "000/ens3-obstacle"))
-        rows.append(not_run_row(claim2, paper2, "000/ens3-obstacle"))
-    else:
-        from jaxevo import tasks
+        for c, p in ((claim, paper), (claim2, paper2), (claim3, paper3)):
+            rows.append(not_run_row(c, p, "000/a1-paper"))
+        return {"paper": "000", "rows": rows, "comparisons": [], "tables": [],
+                "figures": []}  # fmt: skip
+    from jaxevo import tasks
 
-        task = tasks.get(run.config["task"])
-        if run.config["quick"]:
-            task = task.quick_task()
-        level = 0.5 * task.max_fitness
-        best = np.asarray(run.metrics["best_so_far"])[:, 0, :]
-        reached = [
-            float(np.flatnonzero(best[:, r] >= level)[0])
-            for r in range(best.shape[1])
-            if np.any(best[:, r] >= level)
-        ]
-        median = float(np.median(reached)) if reached else None
-        rows.append(
-            row(
-                claim,
-                paper,
-                reached,
-                run,
-                "median in [50, 200]: reproduced, in [10, 500]: qualitative",
-                band_verdict(median, (50, 200), (10, 500)),
-                digits=0,
-                extra=f"median {_num(median, 1)}; {len(reached)} of {best.shape[1]} "
-                "replications reached it",
-                lower_is_better=True,
-            )
+    task = tasks.get(run.config["task"])
+    if run.config["quick"]:
+        task = task.quick_task()
+    level = 0.5 * task.max_fitness
+    best = np.asarray(run.metrics["best_so_far"])[:, 0, :]
+    reached = [
+        float(np.flatnonzero(best[:, r] >= level)[0])
+        for r in range(best.shape[1])
+        if np.any(best[:, r] >= level)
+    ]
+    median = float(np.median(reached)) if reached else None
+    rows.append(
+        row(
+            claim,
+            paper,
+            reached,
+            run,
+            "median in [50, 200]: reproduced, in [10, 500]: qualitative",
+            band_verdict(median, (50, 200), (10, 500)) if reached else NOT_REPRODUCED,
+            digits=0,
+            extra=f"median {_num(median, 1)}; {len(reached)} of {best.shape[1]} "
+            "replications reached it",
+            lower_is_better=True,
         )
-        size = _ens3_smallest(run, task, level)
-        rows.append(
-            row(
-                claim2,
-                paper2,
-                [size["hidden"]] if size else [],
-                run,
-                "reproduced: 0, qualitative: at most 2",
-                band_verdict(size["hidden"] if size else None, (0, 0), (0, 2))
+    )
+    overrides = run.config["overrides"]
+    raise_at = int(overrides.get("strategy.cost_raise_start", best.shape[0]))
+    hidden = np.asarray(run.metrics["strategy_best_hidden"])[:, 0, :]  # (G, R)
+    links = np.asarray(run.metrics["strategy_best_links"])[:, 0, :]
+    peak = hidden[:raise_at].max(0)
+    grew = (peak >= 1) & (hidden[-1] < peak)
+    n = hidden.shape[1]
+    rows.append(
+        row(
+            claim2,
+            paper2,
+            [float(grew.sum())],
+            run,
+            f"reproduced: >= {(n + 1) // 2} of {n}, qualitative: >= 1",
+            band_verdict(float(grew.sum()), ((n + 1) // 2, n), (1, n)),
+            digits=0,
+            statistic=f"replications of {n}",
+            extra=_fmt_spread("peak hidden before the raise", spread(peak), 1)
+            + "; "
+            + _fmt_spread("at the end", spread(hidden[-1]), 1)
+            + "; "
+            + _fmt_spread("peak links", spread(links[:raise_at].max(0)), 1)
+            + "; "
+            + _fmt_spread("at the end", spread(links[-1]), 1),
+        )
+    )
+    size = _ens3_smallest(run, task, level)
+    rows.append(
+        row(
+            claim3,
+            paper3,
+            [size["hidden"]] if size else [],
+            run,
+            "reproduced: 0, qualitative: at most 2",
+            band_verdict(size["hidden"], (0, 0), (0, 2)) if size else NOT_REPRODUCED,
+            digits=0,
+            statistic="one value",
+            extra=(
+                f"{size['links']:.0f} links, fitness {size['fitness']:.0f}"
                 if size
-                else NOT_REPRODUCED,
-                digits=0,
-                statistic="one value",
-                extra=(
-                    f"{size['links']:.0f} links, fitness {size['fitness']:.0f}"
-                    if size
-                    else "no final individual reaches it"
-                ),
-            )
+                else "no final individual reaches it"
+            ),
         )
-        curves_figure(
-            {"ens3-obstacle-avoidance": run},
-            "best_so_far",
-            img / "repro_paper000_ens3.png",
-            "best so far",
-        )
-        figures.append(("A1: best so far", "repro_paper000_ens3.png"))
+    )
+    curves_figure(
+        {"ens3-obstacle-avoidance": run},
+        "best_so_far",
+        img / "repro_paper000_ens3.png",
+        "best so far",
+    )
+    figures.append(("A1: best so far", "repro_paper000_ens3.png"))
+    _sizes_figure(run, img / "repro_paper000_sizes.png")
+    figures.append(
+        ("A1: size of the best network (mean, min-max)", "repro_paper000_sizes.png")
+    )
     return {
         "paper": "000",
         "rows": rows,
@@ -934,6 +969,42 @@ def paper000(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         "tables": [],
         "figures": figures,
     }
+
+
+def _sizes_figure(run: Run, path: Path) -> None:
+    """Hidden neurons and links of the best network per generation, with the arena
+    levels and cost steps of the run marked."""
+    fig, axes = _figure(1, 2, size=(9.0, 3.2))
+    overrides = run.config["overrides"]
+    marks = [
+        (g, f"level {k + 1}")
+        for k, g in enumerate(overrides.get("task.level_from", []))
+        if g >= 0
+    ]
+    for key, label in (
+        ("strategy.cost_start", "costs"),
+        ("strategy.cost_raise_start", "costs raised"),
+    ):
+        if key in overrides:
+            marks.append((overrides[key], label))
+    for ax, metric, label in zip(
+        axes,
+        ("strategy_best_hidden", "strategy_best_links"),
+        ("hidden", "links"),
+        strict=True,
+    ):
+        values = np.asarray(run.metrics[metric])[:, 0, :]
+        g = np.arange(values.shape[0])
+        ax.plot(g, values.mean(-1), label="mean over replications")
+        ax.fill_between(g, values.min(-1), values.max(-1), alpha=0.2)
+        for x, text in marks:
+            ax.axvline(x, color="0.5", linestyle=":")
+            ax.text(x, ax.get_ylim()[1], text, rotation=90, va="top", fontsize=6)
+        ax.set_xlabel("generation")
+        ax.set_ylabel(f"{label} of the best network")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
 
 
 def _ens3_smallest(run: Run, task, level: float) -> dict[str, float] | None:

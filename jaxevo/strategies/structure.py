@@ -28,7 +28,8 @@ Both accept the selection of the other (``selection`` option) and share:
 
 - size costs (ENS3's "cost terms for neurons and connections"): selection ranks
   ``f - cost_on * (neuron_cost * hidden + connection_cost * links)`` with
-  ``cost_on = generation >= cost_start`` (raise the costs from generation g); the
+  ``cost_on`` 0 before ``cost_start``, 1 from it and ``cost_raise_factor`` from
+  ``cost_raise_start`` on (ENS3 raised its costs in steps; < 0: no second step); the
   logged fitness stays the task's, and ``strategy_*`` metrics log network sizes;
 - module expansion: ``start="seed"`` seeds the population from one genome (the
   ``init_genome`` of ``init`` or ``params.seed_genome``): one exact copy, the others
@@ -74,6 +75,8 @@ class StructureParams:
     neuron_cost: jax.Array  # per live hidden neuron
     connection_cost: jax.Array  # per acting link
     cost_start: jax.Array  # int32, generation from which the costs apply
+    cost_raise_start: jax.Array  # int32, generation of the second step (< 0: none)
+    cost_raise_factor: jax.Array  # the costs' multiplier from cost_raise_start on
     seed_genome: jax.Array  # (genome_size,) used when start == "seed"
     link_allowed: jax.Array  # (M, M) bool, where new links may appear
     hidden_allowed: jax.Array  # (M,) bool, hidden slots that may become neurons
@@ -198,6 +201,8 @@ class StructureStrategy(Strategy):
             neuron_cost=f(0.0),
             connection_cost=f(0.0),
             cost_start=i(0),
+            cost_raise_start=i(-1),
+            cost_raise_factor=f(2.0),
             seed_genome=jnp.zeros((self.genome_size,), jnp.float32),
             link_allowed=jnp.ones((m, m), bool),
             hidden_allowed=jnp.ones((m,), bool),
@@ -216,6 +221,7 @@ class StructureStrategy(Strategy):
             "rates.sigma_weight": (0.0, float("inf")),
             "rates.sigma_bias": (0.0, float("inf")),
             "rates.sigma_node": (0.0, float("inf")),
+            "cost_raise_factor": (0.0, float("inf")),
         }
 
     def check_params(self, params: Any) -> None:
@@ -332,13 +338,23 @@ class StructureStrategy(Strategy):
     def _ask(self, key, state):
         return state.population, state.replace(rng=key)
 
+    @staticmethod
+    def cost_level(generation, params) -> jax.Array:
+        """The costs' multiplier at ``generation``: 0 before ``cost_start``, 1 from
+        it, ``cost_raise_factor`` from ``cost_raise_start`` on (if >= 0)."""
+        on = (generation >= params.cost_start).astype(jnp.float32)
+        raised = (params.cost_raise_start >= 0) & (
+            generation >= params.cost_raise_start
+        )
+        return jnp.where(raised, params.cost_raise_factor, on)
+
     def selection_fitness(
         self, fitness: jax.Array, genomes: jax.Array, generation, params
     ) -> jax.Array:
-        """Fitness minus the size costs (from ``cost_start`` on), -inf stays -inf."""
+        """Fitness minus the size costs (``cost_level`` times the costs), -inf stays
+        -inf."""
         hidden, links = self.sizes(genomes)
-        on = (generation >= params.cost_start).astype(jnp.float32)
-        cost = on * (
+        cost = self.cost_level(generation, params) * (
             params.neuron_cost * hidden.astype(jnp.float32)
             + params.connection_cost * links.astype(jnp.float32)
         )
@@ -411,7 +427,8 @@ class StructureStrategy(Strategy):
         """As ``Strategy.tell``, plus network-size metrics: ``mean_hidden``,
         ``mean_links``, ``best_hidden``, ``best_links`` (of the individual with the best
         task fitness), ``structural`` (1 if this generation's variation was
-        structural) and ``cost_on`` (1 once the size costs apply)."""
+        structural) and ``cost_on`` (the costs' multiplier: 0 before they apply, 1,
+        then ``cost_raise_factor`` once raised)."""
         new, metrics = super().tell(state, genomes, fitness)
         if not self.log_sizes:
             return new, metrics
@@ -425,7 +442,7 @@ class StructureStrategy(Strategy):
             best_hidden=hidden[best].astype(jnp.float32),
             best_links=links[best].astype(jnp.float32),
             structural=self.is_structural(state.generation, p).astype(jnp.float32),
-            cost_on=(state.generation >= p.cost_start).astype(jnp.float32),
+            cost_on=self.cost_level(state.generation, p),
         )
         return new, metrics
 

@@ -174,6 +174,14 @@ def test_size_costs_from_generation():
     assert np.allclose(np.asarray(after), expect) and after[0] < after[1] == 10.0
     nan = s.selection_fitness(fit.at[0].set(jnp.nan), vec, jnp.int32(3), p)
     assert np.isnan(float(nan[0]))
+    # the second step: the costs times cost_raise_factor from cost_raise_start on
+    p = p.replace(cost_raise_start=jnp.int32(5), cost_raise_factor=jnp.float32(3.0))
+    still = s.selection_fitness(fit, vec, jnp.int32(4), p)
+    raised = s.selection_fitness(fit, vec, jnp.int32(5), p)
+    assert np.allclose(np.asarray(still), expect)
+    assert np.allclose(np.asarray(raised), 10.0 - 3.0 * (10.0 - expect))
+    levels = [float(s.cost_level(jnp.int32(g), p)) for g in (2, 3, 4, 5, 9)]
+    assert levels == [0.0, 1.0, 1.0, 3.0, 3.0]
 
 
 def test_module_expansion_seed_and_freeze():

@@ -14,6 +14,7 @@ from jaxevo_tasks.ens3 import (
     ENS3_OBSTACLE_AVOIDANCE,
     ENS3_PHOTOTAXIS,
     N_IR,
+    N_LIGHT,
     Ens3Fusion,
     Ens3Phototaxis,
     builtin_avoider,
@@ -41,6 +42,24 @@ def test_a1_fitness_matches_reference_and_stops_at_bump():
     assert abs(float(fit.fitness) - ref) < 1e-3
 
 
+def test_arena_levels_rise_on_schedule_through_the_runner_hook():
+    task = ENS3_OBSTACLE_AVOIDANCE
+    params = task.default_params().replace(level_from=np.asarray([2, 4, -1], np.int32))
+    task.validate_params(params)
+    levels = [int(task.at_generation(params, np.int32(g)).level) for g in range(7)]
+    assert levels == [0, 0, 1, 1, 2, 2, 2]  # level 3 never: its generation is < 0
+    # a fixed level above the schedule stays
+    high = params.replace(level=np.int32(3))
+    assert int(task.at_generation(high, np.int32(0)).level) == 3
+    assert int(task.at_generation(task.default_params(), np.int32(99)).level) == 0
+    with pytest.raises(ValueError, match="task.level_from must hold 3 generations"):
+        task.validate_params(params.replace(level_from=np.zeros(2, np.int32)))
+
+
+def test_phototaxis_has_the_8_ir_and_8_light_inputs():
+    assert ENS3_PHOTOTAXIS.spec.n_inputs == N_IR + N_LIGHT == 16
+
+
 @pytest.mark.slow
 def test_phototaxis_seeded_from_a1_run_dir(tmp_path):
     a1 = dataclasses.replace(ENS3_OBSTACLE_AVOIDANCE, **TINY)
@@ -54,7 +73,7 @@ def test_phototaxis_seeded_from_a1_run_dir(tmp_path):
     # the A1 net is copied; the new light inputs start unconnected
     l1, l2 = np.asarray(link_mask(g1)), np.asarray(link_mask(g2))
     assert l2.sum() == l1.sum()
-    assert not l2[:, N_IR : N_IR + 6].any()
+    assert not l2[:, N_IR : N_IR + N_LIGHT].any()
     res = evolve(a2, generations=2, pop_size=8, seeds=1, chunk=2)
     assert np.all(np.isfinite(res.best_fitness))
     assert a2.strategy_options["start"] == "seed"
