@@ -106,6 +106,10 @@ class Ens3Params:
     beta: jax.Array  # weight of the asymmetry term
     stop_on_collision: jax.Array  # bool: a bump ends the evaluation
     lights_on: jax.Array  # (3,) bool: which of the 3 lamps shine (A2, A3)
+    lights_switch: (
+        jax.Array
+    )  # int32 step from which ``lights_after`` shine (< 0: never)
+    lights_after: jax.Array  # (3,) bool: the lamps after the switch (a moved lamp)
 
 
 def _world_params(n_lights: int, noise_level: float) -> WorldParams:
@@ -299,6 +303,8 @@ class Ens3ObstacleAvoidance(Task):
             beta=jnp.float32(1.0),
             stop_on_collision=jnp.asarray(True),
             lights_on=jnp.ones((3,), bool),
+            lights_switch=jnp.asarray(-1, jnp.int32),
+            lights_after=jnp.ones((3,), bool),
         )
 
     def validate_params(self, params: Ens3Params) -> None:
@@ -344,22 +350,30 @@ class Ens3ObstacleAvoidance(Task):
             lambda x: jax.lax.dynamic_index_in_dim(x, level, keepdims=False),
             params.env.arena,
         )
-        arena = arena.replace(light_on=arena.light_on & params.lights_on)
-        wp = params.env.replace(arena=arena)
+        present = arena.light_on
+        wp = params.env.replace(
+            arena=arena.replace(light_on=present & params.lights_on)
+        )
         state = world.reset(k_reset, wp)
         obs = world.observe(k_obs, state, wp)
         net_state = net.init(p, k_reset)
+        switch = params.lights_switch
 
-        def body(carry, k):
+        def body(carry, xs):
             state, obs, net_state, alive = carry
+            k, t = xs
+            moved = (switch >= 0) & (t >= switch)
+            on = present & jnp.where(moved, params.lights_after, params.lights_on)
+            wp_t = wp.replace(arena=wp.arena.replace(light_on=on))
             net_state, o = net.step(p, net_state, self._sensors(obs))
             out = o[out_idx]
-            state, obs_next, info = world.step(k, state, out, wp)
+            state, obs_next, info = world.step(k, state, out, wp_t)
             reward, parts = self._reward(out, obs_next, params)
             alive = alive & ~(info.collided & params.stop_on_collision)
             gain = jnp.where(alive, reward, 0.0)
             record = {
                 "pose": info.pose,
+                "lights_on": on,
                 "sensors": self._sensors(obs),
                 "activations": o,
                 "motor": out,
@@ -370,8 +384,9 @@ class Ens3ObstacleAvoidance(Task):
             return (state, obs_next, net_state, alive), record
 
         keys = jax.random.split(k_steps, self.n_steps)
+        steps = jnp.arange(self.n_steps, dtype=jnp.int32)
         carry = (state, obs, net_state, jnp.asarray(True))
-        _, records = jax.lax.scan(body, carry, keys)
+        _, records = jax.lax.scan(body, carry, (keys, steps))
         return records, g
 
     def evaluate(self, key, genome, params) -> EvalResult:
@@ -400,9 +415,11 @@ class Ens3ObstacleAvoidance(Task):
 
 @dataclasses.dataclass(frozen=True)
 class Ens3Phototaxis(Ens3ObstacleAvoidance):
-    """A2: find the light and stay there (8 IR + 8 light -> 2 motors), seeded from A1."""
+    """A2: find the light and stay there (8 IR + 8 light -> 2 motors), seeded from A1.
 
-    max_nodes: int = 30
+    ``max_nodes`` 32 keeps every hidden slot of an A1 network (24 nodes, 8 inputs)."""
+
+    max_nodes: int = 32
     seed_from: str = "builtin"
     freeze: str = "none"
 
@@ -554,6 +571,66 @@ class Ens3Fusion(Ens3Phototaxis):
         opts = dict(Ens3ObstacleAvoidance.strategy_options.fget(self))
         opts.update(start="seed", freeze=self.freeze)
         return opts
+
+
+REACH = 0.1  # m: a robot whose centre comes this close to a lamp has reached it
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _lamp_poses(task, genome, keys, first, second, switch):
+    """(trials, T, 2) positions with lamp ``first`` lit, ``second`` from ``switch``."""
+    base = task.default_params().replace(
+        level=jnp.asarray(0, jnp.int32), stop_on_collision=jnp.asarray(False)
+    )
+
+    def one(k, a, b):
+        params = base.replace(
+            lights_on=jnp.arange(3) == a,
+            lights_after=jnp.arange(3) == b,
+            lights_switch=jnp.asarray(switch, jnp.int32),
+        )
+        records, _ = task._trial(k, genome, params)
+        return records["pose"][:, :2]
+
+    return jax.vmap(one)(keys, first, second)
+
+
+def lamp_tests(
+    task: Ens3Phototaxis, genome: jax.Array, key: jax.Array, n_trials: int = 12
+) -> dict[str, np.ndarray]:
+    """The paper's A2 claims as tests of one genome in the plain arena (level 0) with
+    one lamp lit at a time (trial i: lamp i mod 3, then lamp i + 1 mod 3), robots
+    carrying on after a bump:
+
+    - *finds the lamp*: ``found``, the robot comes within ``REACH`` of the lit lamp;
+    - *goes straight to it*: ``detour``, the path length until then over the
+      straight-line distance left to cover (start distance - ``REACH``; 1 = straight);
+    - *follows it when moved*: ``followed``, in a second run of the trial the lamp
+      moves at half time (the lit lamp goes off, the next one comes on) and the robot
+      reaches the new lamp in the second half.
+
+    Returns:
+      per trial (n_trials,): ``found``, ``detour`` (NaN where not found), ``followed``.
+    """
+    lamps = np.asarray(task.default_params().env.arena.lights[0])  # (3, 2), level 0
+    first = np.arange(n_trials) % 3
+    second = (first + 1) % 3
+    half = task.n_steps // 2
+    keys = jax.random.split(key, 2 * n_trials)
+    genome = jnp.asarray(genome, jnp.float32)
+    still = np.asarray(_lamp_poses(task, genome, keys[:n_trials], first, first, -1))
+    moved = np.asarray(_lamp_poses(task, genome, keys[n_trials:], first, second, half))
+    dist = np.linalg.norm(still - lamps[first][:, None], axis=-1)
+    found = (dist < REACH).any(-1)
+    reach_step = np.argmax(dist < REACH, axis=-1)
+    steps = np.linalg.norm(np.diff(still, axis=1), axis=-1)
+    detour = np.full(n_trials, np.nan)
+    for i in np.flatnonzero(found):
+        path = steps[i, : reach_step[i]].sum()
+        detour[i] = path / max(dist[i, 0] - REACH, 1e-6) if reach_step[i] else 1.0
+    after = np.linalg.norm(moved - lamps[second][:, None], axis=-1)
+    followed = (after[:, half:] < REACH).any(-1)
+    return {"found": found, "detour": detour, "followed": followed}
 
 
 ENS3_OBSTACLE_AVOIDANCE = register(Ens3ObstacleAvoidance())

@@ -39,12 +39,14 @@ class Experiment:
         strategy_options: static strategy options on top of the task's (e.g. the
             GA's ``crossover``).
         task_fields: static task fields on top of the registered task's (a task file
-            ``OUT/<paper>/<name>.task.py`` holds the variant, and the run keeps a copy).
+            ``OUT/<paper>/<name>.task.py`` holds the variant, and the run keeps a copy;
+            ``{out}`` in a text value is the folder of the run directories).
         sweep: ``--sweep`` axes (their product are the sweep points).
         quick: apply the task's ``quick`` sizes (shorter rollouts).
         chunk: generations per compiled chunk.
         post: ``"c3"`` (paper 002 tests after evolution), ``"foraging"`` (paper 001's
-            per-generation test), ``"online"`` (paper 003's organisms: the thesis'
+            per-generation test), ``"lamp"`` (paper 000 A2's lamp tests of every
+            replication's best), ``"online"`` (paper 003's organisms: the thesis'
             online evolution, never reset, instead of the runner; ``overrides``
             ``strategy.*`` set the per-module strategy's params) or ``""``.
         reduced: smaller than the paper's settings.
@@ -200,6 +202,17 @@ def _paper_scale() -> list[Experiment]:
             50,
             overrides=A1_PAPER,
             strategy_options={"start": "empty"},
+        ),
+        Experiment(
+            "000",
+            "a2-paper",
+            "ens3-phototaxis",
+            10,
+            60,
+            50,
+            overrides={"task.level_from": [30, 40, 50]},
+            task_fields={"seed_from": "{out}/000/a1-paper"},
+            post="lamp",
         ),
         *organisms,
     ]

@@ -962,6 +962,7 @@ def paper000(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
     figures.append(
         ("A1: size of the best network (mean, min-max)", "repro_paper000_sizes.png")
     )
+    rows += _a2_rows(found["000/a2-paper"])
     return {
         "paper": "000",
         "rows": rows,
@@ -969,6 +970,66 @@ def paper000(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         "tables": [],
         "figures": figures,
     }
+
+
+A2_CLAIMS = (
+    ("found", "finds the lit lamp (share of the trials)", "finds the lamp"),
+    ("followed", "follows the lamp when it moves at half time (share)",
+     "follows it when moved"),
+)  # fmt: skip
+
+
+def _a2_rows(run: Run | None) -> list[dict[str, Any]]:
+    """A2's qualitative claims, from the lamp tests of every replication's best."""
+    prefix = "A2 (seeded with the best A1 network): the best network "
+    detour_claim = prefix + "goes straight to the lamp (path / straight distance)"
+    if run is None:
+        claims = [prefix + text for _, text, _ in A2_CLAIMS] + [detour_claim]
+        return [not_run_row(c, "qualitative", "000/a2-paper") for c in claims]
+    lamp = run.json(runs.LAMP)
+    reps = lamp["replications"]
+    seed = lamp.get("seed")
+    out = []
+    for key, text, paper in A2_CLAIMS:
+        shares = [float(np.mean(r[key])) for r in reps]
+        median = float(np.median(shares))
+        extra = f"median {median:.2f} over {len(reps)} replications x "
+        extra += f"{lamp['trials']} trials"
+        if seed is not None:
+            extra += f"; the A1 seed network: {np.mean(seed[key]):.2f}"
+        out.append(
+            row(
+                prefix + text,
+                paper,
+                shares,
+                run,
+                "median >= 0.75: reproduced, >= 0.25: qualitative",
+                band_verdict(median, (0.75, 1.0), (0.25, 1.0)),
+                digits=2,
+                extra=extra,
+            )
+        )
+    detours = [
+        float(np.nanmedian(np.asarray(r["detour"], np.float64)))
+        for r in reps
+        if np.any(r["found"])
+    ]
+    median = float(np.median(detours)) if detours else None
+    out.append(
+        row(
+            detour_claim,
+            "goes straight to it",
+            detours,
+            run,
+            "median <= 1.5: reproduced, <= 3: qualitative",
+            band_verdict(median, (1.0, 1.5), (1.0, 3.0)) if detours else NOT_REPRODUCED,
+            digits=2,
+            extra=f"median of the replications' medians {_num(median, 2)}; "
+            f"{len(detours)} replications found a lamp",
+            lower_is_better=True,
+        )
+    )
+    return out
 
 
 def _sizes_figure(run: Run, path: Path) -> None:

@@ -12,6 +12,8 @@ checkpoints, summary), plus:
 - ``reeval.json`` (paper 002 RL task): the last generation's best scored again on
   fresh evaluations (the GA's own score of it is one noisy evaluation).
 - ``generation_test.jsonl`` (paper 001): the per-generation test of the elite.
+- ``lamp.json`` (paper 000 A2): ``jaxevo_tasks.ens3.lamp_tests`` of every
+  replication's best and of the A1 seed network.
 - ``reproduce.json``: the experiment, the machine, the commit of the code (taken when
   the process ran its first experiment), start and end time (UTC), wall seconds and
   the host's 1-minute load average at the start and the end; written last, so a directory without it is an unfinished run
@@ -42,6 +44,8 @@ FINAL_POPULATION = "final_population.npz"
 C3 = "c3.json"
 REEVAL = "reeval.json"
 REEVAL_TRIALS = 20
+LAMP = "lamp.json"
+LAMP_TRIALS = 12
 C3_TRIALS = 10
 
 
@@ -164,7 +168,12 @@ def task_file(out: str | Path, exp: Experiment) -> Path:
     """Write the task file of an experiment with static task fields (the runner
     copies it into the run directory)."""
     path = Path(out) / exp.paper / f"{exp.name}.task.py"
-    fields = ", ".join(f"{k}={v!r}" for k, v in sorted(exp.task_fields.items()))
+    folder = str(Path(out).resolve())
+    values = {
+        k: v.replace("{out}", folder) if isinstance(v, str) else v
+        for k, v in exp.task_fields.items()
+    }
+    fields = ", ".join(f"{k}={v!r}" for k, v in sorted(values.items()))
     path.write_text(
         f'"""{exp.key}: task {exp.task!r} with {fields} (written by jaxevo '
         'reproduce)."""\n\nimport dataclasses\n\nfrom jaxevo import tasks\n\n'
@@ -202,6 +211,29 @@ def _c3(path: Path) -> None:
         result = evaluate_run(path, trials=C3_TRIALS, genomes=genomes)
         out[label] = {k: np.asarray(v).tolist() for k, v in result.scores.items()}
     (path / C3).write_text(json.dumps({"trials": C3_TRIALS, **out}) + "\n")
+
+
+def _lamp(path: Path) -> None:
+    import jax
+
+    from jaxevo.runner import load_config, rundir
+    from jaxevo.runner.config import load_run_task
+    from jaxevo_tasks.ens3 import lamp_tests
+
+    config = load_config(path)
+    task = load_run_task(config, path)
+    if config.quick:
+        task = task.quick_task()
+    best = rundir.read_best(path / rundir.BEST)["genomes"][0]
+    seed = task.seed_genome()
+    out = {"trials": LAMP_TRIALS, "replications": [], "seed": None}
+    for r, genome in enumerate(best):
+        result = lamp_tests(task, genome, jax.random.key(100 + r), LAMP_TRIALS)
+        out["replications"].append({k: v.tolist() for k, v in result.items()})
+    if seed is not None:
+        result = lamp_tests(task, seed, jax.random.key(99), LAMP_TRIALS)
+        out["seed"] = {k: v.tolist() for k, v in result.items()}
+    (path / LAMP).write_text(json.dumps(out) + "\n")
 
 
 def _reeval(path: Path) -> None:
@@ -289,6 +321,8 @@ def run_experiment(
         _run(path, exp, out, progress)
     if exp.post == "c3":
         _c3(path)
+    elif exp.post == "lamp":
+        _lamp(path)
     elif exp.task.startswith("rl-"):
         _reeval(path)
     wall = time.perf_counter() - t0

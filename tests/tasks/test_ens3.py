@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from jaxevo.genome import link_mask, vector_to_graph
+from jaxevo.genome import graph_to_vector, link_mask, vector_to_graph
 from jaxevo.runner import evolve
 from jaxevo_tasks.ens3 import (
     ENS3_FUSION,
@@ -18,6 +18,7 @@ from jaxevo_tasks.ens3 import (
     Ens3Fusion,
     Ens3Phototaxis,
     builtin_avoider,
+    lamp_tests,
     load_genome,
 )
 
@@ -54,6 +55,43 @@ def test_arena_levels_rise_on_schedule_through_the_runner_hook():
     assert int(task.at_generation(task.default_params(), np.int32(99)).level) == 0
     with pytest.raises(ValueError, match="task.level_from must hold 3 generations"):
         task.validate_params(params.replace(level_from=np.zeros(2, np.int32)))
+
+
+def _light_seeker(task):
+    """The built-in avoider with crossed light -> wheel links (Braitenberg 2b)."""
+    spec = task.spec
+    g = vector_to_graph(spec, jax.numpy.asarray(task.seed_genome()))
+    w, c = np.asarray(g.weight).copy(), np.asarray(g.conn_mask).copy()
+    left, right = spec.first_output, spec.first_output + 1
+    for wheel, sensors in ((left, (3, 4, 5)), (right, (0, 1, 2))):
+        for j in sensors:
+            w[wheel, N_IR + j], c[wheel, N_IR + j] = 8.0, True
+    return graph_to_vector(spec, g.replace(weight=w, conn_mask=c))
+
+
+def test_lamp_tests_tell_a_light_seeker_from_an_avoider():
+    task = dataclasses.replace(ENS3_PHOTOTAXIS, n_steps=600)
+    avoider = lamp_tests(task, task.seed_genome(), jax.random.key(0), 6)
+    seeker = lamp_tests(task, _light_seeker(task), jax.random.key(0), 6)
+    assert avoider["found"].sum() <= 1 <= 4 <= seeker["found"].sum()
+    assert np.all(np.isnan(avoider["detour"][~avoider["found"]]))
+    assert np.all(
+        seeker["detour"][seeker["found"]] >= 1.0
+    )  # never shorter than straight
+    # the lamp moves at the switch step: the recorded lights change there
+    params = task.default_params().replace(
+        lights_on=np.array([True, False, False]),
+        lights_after=np.array([False, True, False]),
+        lights_switch=np.int32(5),
+    )
+    on = np.asarray(
+        task.rollout(jax.random.key(1), task.seed_genome(), params)["lights_on"]
+    )
+    assert on[4].tolist() == [True, False, False] and on[5].tolist() == [
+        False,
+        True,
+        False,
+    ]
 
 
 def test_phototaxis_has_the_8_ir_and_8_light_inputs():
