@@ -30,20 +30,24 @@ Fitness: STRAIGHTON (``10 * max(0, x_end - x_start)`` of the organism's centre, 
 paper's) by default, or DISTANCE (path length), chosen by ``fitness=`` and stored as
 the sweepable weights ``task.weights.STRAIGHTON`` / ``task.weights.DISTANCE``; both
 terms are logged (``term_STRAIGHTON``, ``term_DISTANCE``), and per part for the
-disrupted organism (``term_part0``, ``term_part1``).
+disrupted organism (``term_part0``, ``term_part1``). Credit (``credit``): ``"own"``
+(default, the thesis': "the implemented fitness function acts only on the individual
+element; each element benefits from the progress of the whole organism") gives each
+module's population the fitness of that module's own position (its hinge);
+``"part"`` gives every module the organism's fitness, its part's once undocked. The
+logged fitness is the mean over the modules.
 
 Modes:
 
 - batched (what ``jaxevo run`` does): every organism of a generation is evaluated from
   reset in parallel. The runner passes the generation through ``Task.at_generation``,
-  so the disrupted organism undocks at ``task.undock_generation``; from then on the
-  per-module strategy credits each module its own part's fitness (``module_fitness``
-  of the ``EvalResult``), while the logged fitness is the mean over the modules;
+  so the disrupted organism undocks at ``task.undock_generation``; the per-module
+  strategy reads each module's credit (``module_fitness`` of the ``EvalResult``);
   ``task.undocked=true`` evaluates the parts apart from the start.
 - online (``run_online``, the paper's): the evaluations of a generation follow each
   other on one organism that is never reset (``jaxevo.envs.organism.online``);
   ``run_batched`` is the same driver with every evaluation from reset. Both honour
-  ``task.undock_generation`` and credit each module its part's fitness once undocked.
+  ``task.undock_generation`` and ``credit``.
 
 Plots (``plot_run`` and the replay hook): tracking (x-y of the centre over the whole
 run), commanded vs actual joint angles per module of the best gait, fitness per
@@ -93,6 +97,7 @@ from jaxevo.types import PRNGKey
 
 ENCODINGS = ("fixed", "graph")
 MODES = ("batched", "online")
+CREDITS = ("own", "part")
 N_INPUTS = 5
 
 
@@ -148,6 +153,7 @@ class OrganismTask(Task):
     seed: int = 0
     undock_generation: int = -1
     mode: str = "batched"
+    credit: str = "own"
 
     name = "organism"
     description = "paper 003 D3: organism locomotion"
@@ -172,6 +178,10 @@ class OrganismTask(Task):
             )
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}; choose from {list(MODES)}")
+        if self.credit not in CREDITS:
+            raise ValueError(
+                f"unknown credit {self.credit!r}; choose from {list(CREDITS)}"
+            )
         check_int_fields(self, ("steps", "n_neurons", "n_substeps"))
         if self.steps % 10:
             raise ValueError(
@@ -335,6 +345,7 @@ class OrganismTask(Task):
             params.weights,
             undocked,
             finite,
+            traj["module_xy"] if self.credit == "own" else None,
         )
         for p in range(env.n_parts if env.n_parts > 1 else 0):
             part = traj["part_com_xy"][:, p]
@@ -358,7 +369,9 @@ class OrganismTask(Task):
             fitness=fitness,
             terms=terms,
             network_size=self.network_size(genome),
-            module_fitness=modules if self.env.n_parts > 1 else None,
+            module_fitness=modules
+            if self.credit == "own" or self.env.n_parts > 1
+            else None,
         )
 
     def rollout(self, key, genome, params) -> dict[str, jax.Array]:
@@ -478,6 +491,7 @@ def _online(key, task, strategy, state, params, generations, record_frames):
         task.controller,
         params.undock_generation,
         record_frames,
+        task.credit == "own",
     )
     return state, records
 
@@ -582,6 +596,8 @@ ONLINE_RECORDS = "online_records.npz"
 ONLINE_KEEP = (
     "fitness",
     "module_fitness",
+    "part_fitness",
+    "terms",
     "best_so_far",
     "undocked",
     "com_xy",
@@ -605,7 +621,8 @@ def run_online_replications(
     ``run_online(jax.random.key(seeds[r]), task, ...)``.
 
     Returns:
-      the ``ONLINE_KEEP`` records with a leading replication axis (R, G, ...).
+      the ``ONLINE_KEEP`` records with a leading replication axis (R, G, ...), the
+      ``terms`` flattened as ``term_<name>``.
     """
     generations = task.generations if generations is None else generations
     strategy = task.make_strategy(None, pop_size)
@@ -621,7 +638,9 @@ def run_online_replications(
         return {name: records[name] for name in ONLINE_KEEP}
 
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
-    return jax.device_get(jax.jit(jax.vmap(one))(keys))
+    records = jax.device_get(jax.jit(jax.vmap(one))(keys))
+    terms = records.pop("terms")
+    return {**records, **{f"term_{name}": value for name, value in terms.items()}}
 
 
 def write_online_run(
@@ -636,9 +655,10 @@ def write_online_run(
     """Run online replications and write them as a run directory.
 
     ``config.json`` / ``summary.json`` / ``metrics.csv`` as the runner writes them
-    (metrics per generation and replication: ``best``, ``mean``, ``best_so_far`` and
-    ``module<m>_best``, the best credit of module m, which is its part's fitness once
-    undocked) and ``online_records.npz`` (``ONLINE_KEEP``, leading axis R).
+    (metrics per generation and replication: ``best``, ``mean``, ``best_so_far``,
+    ``module<m>_best``, the best credit of module m: its own position's fitness, or
+    with ``credit="part"`` its part's once undocked, and ``part<p>_best``, the best
+    fitness of part p's centre) and ``online_records.npz`` (``ONLINE_KEEP``, leading axis R).
 
     Args:
       strategy_params: dotted paths into the task's strategy params (e.g.
@@ -668,6 +688,16 @@ def write_online_run(
     }
     for m in range(modules.shape[-1]):
         metrics[f"module{m}_best"] = modules[..., m].max(-1)
+    weights = task.default_params().weights
+    whole = sum(
+        float(w) * np.asarray(records[f"term_{n}"], np.float64)
+        for n, w in weights.items()
+    )
+    metrics["organism_best"] = np.where(np.isfinite(whole), whole, -np.inf).max(-1)
+    parts = np.asarray(records["part_fitness"], np.float64)  # (R, G, P, n_parts)
+    parts = np.where(np.isfinite(parts), parts, -np.inf)
+    for p in range(parts.shape[-1]):
+        metrics[f"part{p}_best"] = parts[..., p].max(-1)
     names = list(metrics)
     # (R, G) -> (G, S=1, R), the runner's layout
     table = {k: np.moveaxis(v, 0, -1)[:, None, :] for k, v in metrics.items()}

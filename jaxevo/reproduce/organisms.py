@@ -42,7 +42,6 @@ QUADRUPED_PAIRS = (
 )
 TABLE_PAIRS = ((1, 4), (2, 3), (3, 6), (6, 7), (2, 6), (3, 7))
 QUIET_DEG = 90.0 * STILL  # commands moving less than this (degrees, std) are quiet
-PART_ROOTS = (0, 2)  # disrupted: module 1 heads {1, 2, 5}, module 3 heads {3, 4}
 
 
 def _records(run: R.Run) -> dict[str, np.ndarray]:
@@ -182,15 +181,15 @@ def _random(run: R.Run) -> tuple[list, dict]:
 
 
 def _disrupted(run: R.Run) -> tuple[list, dict]:
-    big, small = (
-        np.asarray(run.metrics[f"module{m}_best"])[:, 0, :] for m in PART_ROOTS
-    )
+    # part 0 = modules {1, 2, 5}, part 1 = {3, 4} (paper ids)
+    big, small = (np.asarray(run.metrics[f"part{p}_best"])[:, 0, :] for p in (0, 1))
+    whole = np.asarray(run.metrics["organism_best"])[:, 0, :]
     n_gen = big.shape[0]
 
     def at(g):
         return min(g, n_gen) - 1
 
-    before = big[at(10)]  # docked: every module is credited the organism's fitness
+    before = whole[at(10)]  # the docked organism's best of generation 10
     rows = [
         _count_row(
             "D3 disrupted: after undocking (generation 11) the 3-module part's best "

@@ -38,13 +38,25 @@ def test_each_evaluation_starts_where_the_previous_one_ended(online, snake):
     assert np.linalg.norm(start[1:] - reset, axis=1).min() > 1e-4  # not from reset
     com = np.asarray(rec["com_xy"])  # (G, P, frames, 2)
     np.testing.assert_array_equal(com[:, :, -1].reshape(-1, 2), end)
-    # each slot's fitness is STRAIGHTON of its own stretch of the path
+    # each slot's organism term is STRAIGHTON of its own stretch of the path
     dx = end[:, 0] - start[:, 0]
     np.testing.assert_allclose(
-        np.asarray(rec["fitness"]).ravel(), 10 * np.maximum(dx, 0), rtol=1e-5, atol=1e-7
+        np.asarray(rec["terms"]["STRAIGHTON"]).ravel(),
+        10 * np.maximum(dx, 0),
+        rtol=1e-5,
+        atol=1e-7,
     )
-    module = np.asarray(rec["module_fitness"])
-    np.testing.assert_array_equal(module, np.repeat(rec["fitness"][..., None], 5, -1))
+    # each module is credited its own position's STRAIGHTON over the slot (the
+    # task's default credit), and the slot's fitness is their mean
+    module = np.asarray(rec["module_fitness"]).reshape(-1, 5)
+    own_end = np.asarray(rec["module_xy"])[:, :, -1].reshape(-1, 5, 2)
+    own_dx = own_end[1:, :, 0] - own_end[:-1, :, 0]
+    np.testing.assert_allclose(
+        module[1:], 10 * np.maximum(own_dx, 0), rtol=1e-4, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        np.asarray(rec["fitness"]).ravel(), module.mean(-1), rtol=1e-5, atol=1e-7
+    )
     assert np.all(np.diff(rec["best_so_far"]) >= 0)
     assert int(online["state"].generation) == GENERATIONS
 
@@ -74,19 +86,20 @@ def test_plot_run_writes_every_figure(online, snake, tmp_path):
     assert (tmp_path / "replay_joints.png").stat().st_size > 1000
 
 
+def reference_terms(path):
+    """float64 STRAIGHTON and DISTANCE of a path (T + 1, 2)."""
+    path = np.asarray(path, np.float64)
+    return {
+        "STRAIGHTON": 10 * max(0.0, path[-1, 0] - path[0, 0]),
+        "DISTANCE": np.linalg.norm(np.diff(path, axis=0), axis=1).sum(),
+    }
+
+
 def reference_fitness(com, parts, part_of, weights, undocked):
     """float64: sum_n w_n term_n of the organism, or of each module's part."""
-
-    def terms(path):
-        path = np.asarray(path, np.float64)
-        return {
-            "STRAIGHTON": 10 * max(0.0, path[-1, 0] - path[0, 0]),
-            "DISTANCE": np.linalg.norm(np.diff(path, axis=0), axis=1).sum(),
-        }
-
-    organism = sum(weights[n] * v for n, v in terms(com).items())
+    organism = sum(weights[n] * v for n, v in reference_terms(com).items())
     per_part = [
-        sum(weights[n] * v for n, v in terms(parts[:, p]).items())
+        sum(weights[n] * v for n, v in reference_terms(parts[:, p]).items())
         for p in range(parts.shape[1])
     ]
     modules = np.array([per_part[p] if undocked else organism for p in part_of])
@@ -113,3 +126,14 @@ def test_locomotion_fitness_matches_reference(undocked):
     assert np.isnan(bad).all() and all(np.isnan(v) for v in bad_terms.values())
     with pytest.raises(ValueError, match="choose from"):
         locomotion_fitness(com, parts, part_of, {"SPEED": 1.0}, undocked, True)
+    # own credit: every module its own position's fitness, docked or not
+    own = rng.normal(size=(11, 5, 2)).astype(np.float32)
+    fitness, modules, _ = locomotion_fitness(
+        com, parts, part_of, weights, undocked, jnp.bool_(True), own
+    )
+    expect = [
+        sum(w * reference_terms(own[:, m])[n] for n, w in weights.items())
+        for m in range(5)
+    ]
+    np.testing.assert_allclose(modules, expect, rtol=1e-5)
+    np.testing.assert_allclose(fitness, np.mean(expect), rtol=1e-5)

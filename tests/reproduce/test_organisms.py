@@ -74,11 +74,12 @@ def test_disrupted_collapse_recovery_and_rescore(tmp_path):
     docked = np.where(g <= 10, 1.0, 0.0)
     big = docked * 2.0 + (g > 10) * (g - 11) * 0.1  # collapses to 0, then climbs
     small = docked * 2.0 + (g > 10) * (g - 10) * 0.6  # 2.4 at generation 14
-    metrics = {"module0_best": big, "module2_best": small}
+    whole = docked * 2.0 + (g > 10) * 1.0
+    metrics = {"part0_best": big, "part1_best": small, "organism_best": whole}
     rows, parts = organisms._disrupted(_run(tmp_path, _gait(5, {}), metrics=metrics))
     assert [r["verdict"] for r in rows] == [REPRODUCED] * 3
     assert parts["small"].shape == (G, R)
-    metrics["module2_best"] = docked * 2.0  # the small part never moves again
+    metrics["part1_best"] = docked * 2.0  # the small part never moves again
     rows, _ = organisms._disrupted(_run(tmp_path, _gait(5, {}), metrics=metrics))
     assert rows[1]["verdict"] == NOT_REPRODUCED
 

@@ -35,7 +35,10 @@ def tiny(name):
     ],
 )
 def test_task_runs_two_generations_through_the_runner(name):
-    task = tiny(name)
+    # part credit: the logged fitness is then the organism's (or its parts')
+    # STRAIGHTON, checked below; the default own-position credit is checked against
+    # the module positions in tests/envs/test_organism_online.py
+    task = dataclasses.replace(tiny(name), credit="part")
     result = evolve(task, **TINY)
     m = result.metrics
     assert m["best"].shape == (2, 1, 1)
@@ -162,7 +165,7 @@ def test_online_replications_equal_single_runs_and_write_a_run_directory(tmp_pat
             np.testing.assert_allclose(records[key][r], single[key], atol=1e-3)
     names, metrics = rundir.read_metrics(tmp_path / rundir.METRICS)
     assert names[:3] == ["best", "mean", "best_so_far"]
-    assert len(names) == 3 + task.n_modules
+    assert len(names) == 4 + task.n_modules + 1  # organism_best, part0_best
     best = np.asarray(records["fitness"]).max(-1)  # (R, G)
     np.testing.assert_allclose(metrics["best"][:, 0, :], best.T, rtol=1e-6)
     config = rundir.read_json(tmp_path / rundir.CONFIG)

@@ -103,7 +103,8 @@ def run_frames(
 
     Returns:
       (state, net_state, trajectory) with trajectory ``com_xy`` (n_frames, 2),
-      ``part_com_xy`` (n_frames, n_parts, 2), ``commands`` and ``hinge``
+      ``part_com_xy`` (n_frames, n_parts, 2), ``module_xy`` (n_frames, n_modules,
+      2), ``commands`` and ``hinge``
       (n_frames, n_modules), ``qpos`` (n_frames, nq) for replay and video,
       ``finite`` (n_frames,).
     """
@@ -131,6 +132,7 @@ def run_frames(
         out = {
             "com_xy": info["com_xy"],
             "part_com_xy": info["part_com_xy"],
+            "module_xy": info["module_xy"],
             "commands": commands,
             "hinge": obs.hinge,
             "qpos": s.data.qpos,
@@ -187,8 +189,8 @@ def evaluate_organism(
       (fitness, trajectory): fitness ``STRAIGHTON`` and ``DISTANCE`` of the whole
       organism's centre (NaN where the physics diverged: the worst under
       ``jaxevo.types``); trajectory as in ``run_frames`` with ``com_xy`` of shape
-      (n_frames + 1, 2) and ``part_com_xy`` (n_frames + 1, n_parts, 2) starting at
-      reset.
+      (n_frames + 1, 2), ``part_com_xy`` (n_frames + 1, n_parts, 2) and
+      ``module_xy`` (n_frames + 1, n_modules, 2) starting at reset.
     """
     if steps % controller.window or steps < controller.window:
         raise ValueError(
@@ -210,6 +212,7 @@ def evaluate_organism(
     )
     start = env.observe(state).com_xy
     start_parts = env.part_com_xy(state)
+    start_modules = env.module_xy(state)
     _, _, trajectory = run_frames(
         k_run,
         per_module_params,
@@ -222,7 +225,13 @@ def evaluate_organism(
     )
     com = jnp.concatenate([start[None], trajectory["com_xy"]])
     parts = jnp.concatenate([start_parts[None], trajectory["part_com_xy"]])
-    trajectory = {**trajectory, "com_xy": com, "part_com_xy": parts}
+    modules = jnp.concatenate([start_modules[None], trajectory["module_xy"]])
+    trajectory = {
+        **trajectory,
+        "com_xy": com,
+        "part_com_xy": parts,
+        "module_xy": modules,
+    }
     finite = jnp.all(trajectory["finite"])
     fitness = {
         name: jnp.where(finite, fn(com), jnp.nan) for name, fn in FITNESS.items()

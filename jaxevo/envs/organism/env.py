@@ -143,6 +143,7 @@ class OrganismEnv:
     free_qpos: np.ndarray  # (n_parts,) qpos address of each part's free joint
     body_weight: np.ndarray  # (n_bodies,) mass fraction of the organism per body
     part_weight: np.ndarray  # (n_parts, n_bodies) mass fraction within each part
+    module_weight: np.ndarray  # (n_modules, n_geoms) mean over each module's halves
     neighbour_index: np.ndarray  # (n_modules, 4) neighbour per face, n_modules if free
     neighbour_weld: np.ndarray  # (n_modules, 4) weld index across the face, -1 if rigid
     geom_module: np.ndarray  # (n_geoms,) module index of each geom, -1 for the floor
@@ -198,10 +199,13 @@ class OrganismEnv:
                     neighbour_weld[i, f] = weld_of.get(child, -1)
         neighbour_index = np.where(table >= 0, table, n).astype(np.int32)
         geom_module = np.full(mj_model.ngeom, -1, dtype=np.int32)
+        module_weight = np.zeros((n, mj_model.ngeom), dtype=np.float32)
         for g in range(mj_model.ngeom):
             name = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, g)
             if name and name.startswith("m"):
                 geom_module[g] = int(name[1:].split("_")[0].rstrip("ab"))
+                if name.endswith("_box"):  # the two halves; their mean is the hinge
+                    module_weight[geom_module[g], g] = 0.5
         return cls(
             morphology=morphology,
             config=config,
@@ -214,6 +218,7 @@ class OrganismEnv:
             free_qpos=free_qpos,
             body_weight=body_weight.astype(np.float32),
             part_weight=part_weight.astype(np.float32),
+            module_weight=module_weight,
             neighbour_index=neighbour_index,
             neighbour_weld=neighbour_weld,
             geom_module=geom_module,
@@ -355,8 +360,13 @@ class OrganismEnv:
         """(n_parts, 2) centre of mass of each part (parts as listed in part_roots)."""
         return jnp.asarray(self.part_weight) @ state.data.xipos[:, :2]
 
+    def module_xy(self, state: OrganismState) -> jax.Array:
+        """(n_modules, 2) position of each module in the plane (its hinge: the mean
+        of its two halves' centres)."""
+        return jnp.asarray(self.module_weight) @ state.data.geom_xpos[:, :2]
+
     def info(self, state: OrganismState) -> dict[str, jax.Array]:
-        """Logged quantities: com_xy, part_com_xy, undocked, finite."""
+        """Logged quantities: com_xy, part_com_xy, module_xy, undocked, finite."""
         data = state.data
         if self.morphology.breakable_edges:
             undocked = ~jnp.all(data.eq_active.astype(bool))
@@ -366,6 +376,7 @@ class OrganismEnv:
         return {
             "com_xy": self.com_xy(state),
             "part_com_xy": self.part_com_xy(state),
+            "module_xy": self.module_xy(state),
             "undocked": undocked,
             "finite": finite,
         }

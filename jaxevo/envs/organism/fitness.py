@@ -5,8 +5,11 @@ path length of the organism's position in the plane, summed step by step) and 3.
 (FitnessStraightOn: ``10 * (x_end - x_start)`` if positive, else 0).
 
 ``locomotion_fitness`` combines them with weights (sweepable task params) and credits
-each module: the organism's fitness while docked, its part's fitness once undocked
-(section 4.3.6: the parts of a disrupted organism go on evolving on their own).
+each module either with the fitness of its own position (``module_xy`` given: the
+thesis' "the implemented fitness function acts only on the individual element;
+each element benefits from the progress of the whole organism", section 5) or with
+the organism's fitness while docked and its part's once undocked (section 4.3.6: the
+parts of a disrupted organism go on evolving on their own).
 
 Both take a trajectory of centre-of-mass positions ``com_xy`` of shape (T + 1, 2) (the
 position at reset followed by one per control frame) and work under ``vmap``. A
@@ -63,6 +66,7 @@ def locomotion_fitness(
     weights: Mapping[str, jax.Array],
     undocked: jax.Array,
     finite: jax.Array,
+    module_xy: jax.Array | None = None,
 ) -> tuple[jax.Array, jax.Array, dict[str, jax.Array]]:
     """Weighted STRAIGHTON / DISTANCE of an organism and of each of its modules.
 
@@ -73,11 +77,13 @@ def locomotion_fitness(
       weights: fitness name (a key of ``FITNESS``) -> weight.
       undocked: bool, the parts move apart: modules are credited their part's fitness.
       finite: bool, the physics stayed finite (else every fitness is NaN).
+      module_xy: (T + 1, n_modules, 2) position of each module, or None: each
+        module is credited the fitness of its own position (docked or not).
 
     Returns:
       (fitness, module_fitness (n_modules,), terms): ``fitness`` is the mean of the
-      module fitness (= the organism's while docked); ``terms`` holds each named term
-      of the whole organism's centre.
+      module fitness (= the organism's while docked, without ``module_xy``);
+      ``terms`` holds each named term of the whole organism's centre.
     """
     unknown = sorted(set(weights) - set(FITNESS))
     if unknown:
@@ -88,6 +94,9 @@ def locomotion_fitness(
     part_fitness = sum(weights[n] * jax.vmap(FITNESS[n])(parts) for n in weights)
     index = jnp.asarray(part_of, jnp.int32)
     modules = jnp.where(undocked, part_fitness[index], organism)
+    if module_xy is not None:
+        own = jnp.moveaxis(module_xy, 1, 0)  # (n_modules, T + 1, 2)
+        modules = sum(weights[n] * jax.vmap(FITNESS[n])(own) for n in weights)
     modules = jnp.where(finite, modules, jnp.nan).astype(jnp.float32)
     terms = {
         n: jnp.where(finite, v, jnp.nan).astype(jnp.float32) for n, v in terms.items()

@@ -19,7 +19,9 @@ the whole organism) the organism's.
 Fitness of a slot: ``jaxevo.envs.organism.fitness.locomotion_fitness`` of the centre's
 path *during that slot* (STRAIGHTON: ``10 * max(0, x_end - x_start)`` of the slot).
 Disruption: from generation ``undock_generation`` on (never if negative) the breakable
-docks are open and each module is credited its own part's fitness. Diverging physics:
+docks are open and each module is credited its own part's fitness (with
+``own_credit``, every module is credited the fitness of its own position during the
+slot, docked or not). Diverging physics:
 the slot's fitness is NaN (the worst) and the organism is put back at the reset pose
 (docks as the schedule says), so one bad controller never poisons the rest of the run.
 """
@@ -35,10 +37,10 @@ import jax.numpy as jnp
 
 from jaxevo.envs.organism.control import ModuleController, run_frames, set_docked
 from jaxevo.envs.organism.env import OrganismEnv, OrganismParams
-from jaxevo.envs.organism.fitness import locomotion_fitness
+from jaxevo.envs.organism.fitness import FITNESS, locomotion_fitness
 from jaxevo.types import PRNGKey, PyTree
 
-RECORD_KEYS = ("com_xy", "part_com_xy", "commands", "hinge", "qpos")
+RECORD_KEYS = ("com_xy", "part_com_xy", "module_xy", "commands", "hinge", "qpos")
 DEFAULT_CONTROLLER = ModuleController()
 
 
@@ -56,6 +58,7 @@ def _where(cond: jax.Array, a: PyTree, b: PyTree) -> PyTree:
         "steps",
         "controller",
         "record_frames",
+        "own_credit",
     ),
 )
 def online_evolution(
@@ -71,6 +74,7 @@ def online_evolution(
     controller: ModuleController = DEFAULT_CONTROLLER,
     undock_generation: Any = -1,
     record_frames: bool = True,
+    own_credit: bool = False,
 ) -> tuple[PyTree, Any, dict[str, jax.Array]]:
     """Run ``n_generations`` of online evolution from a fresh organism.
 
@@ -87,10 +91,13 @@ def online_evolution(
       undock_generation: (traced) int, first undocked generation (< 0: never).
       record_frames: also return the per-frame trajectories (``RECORD_KEYS``) of every
         slot; False keeps only the per-slot numbers (less memory for big batches).
+      own_credit: credit each module with the fitness of its own position during the
+        slot instead of its part's (``locomotion_fitness``'s ``module_xy``).
 
     Returns:
       (strategy_state, env_state, records) with records stacked over generations:
-      ``fitness`` (G, P), ``module_fitness`` (G, P, n_modules), ``terms`` name -> (G, P),
+      ``fitness`` (G, P), ``module_fitness`` (G, P, n_modules), ``part_fitness``
+      (G, P, n_parts) (each part's centre, docked or not), ``terms`` name -> (G, P),
       ``best_so_far`` (G,), ``undocked`` (G,), ``start_xy`` / ``end_xy`` (G, P, 2) and,
       with ``record_frames``, ``com_xy`` (G, P, F, 2), ``part_com_xy`` (G, P, F,
       n_parts, 2), ``commands`` / ``hinge`` (G, P, F, n_modules), ``qpos`` (G, P, F, nq)
@@ -120,6 +127,7 @@ def online_evolution(
         )
         start = env.com_xy(env_state)
         start_parts = env.part_com_xy(env_state)
+        start_modules = env.module_xy(env_state)
         env_state, _, traj = run_frames(
             k_frames,
             params,
@@ -133,14 +141,20 @@ def online_evolution(
         finite = jnp.all(traj["finite"])
         com = jnp.concatenate([start[None], traj["com_xy"]])
         parts = jnp.concatenate([start_parts[None], traj["part_com_xy"]])
+        own = jnp.concatenate([start_modules[None], traj["module_xy"]])
         fitness, modules, terms = locomotion_fitness(
-            com, parts, part_of, weights, undocked, finite
+            com, parts, part_of, weights, undocked, finite, own if own_credit else None
         )
         fresh = set_docked(env, env.reset(k_reset, env_params), ~undocked)
         env_state = _where(finite, env_state, fresh)
+        per_part = jnp.moveaxis(parts, 1, 0)  # (n_parts, F + 1, 2)
+        part_fitness = sum(
+            w * jax.vmap(FITNESS[n])(per_part) for n, w in weights.items()
+        )
         record = {
             "fitness": fitness,
             "module_fitness": modules,
+            "part_fitness": jnp.where(finite, part_fitness, jnp.nan),
             "terms": terms,
             "start_xy": start,
             "end_xy": com[-1],
