@@ -103,7 +103,8 @@ FORAGING_NETS = {
 }
 # Paper 003 D3: the thesis' runs (tables 4.4-4.13): organism, generations,
 # exploitation steps, mutation probability; EANT-evolved module networks, online
-# evolution. The thesis documents 2 runs per organism (one of the disrupted one); we
+# evolution, each module credited the fitness of its own position. The thesis
+# documents 2 runs per organism (one of the disrupted one); we
 # run D3_REPLICATIONS of each.
 D3_REPLICATIONS = 4
 D3_RUNS = {
@@ -161,7 +162,7 @@ def _paper_scale() -> list[Experiment]:
                 "strategy.base.exploitation_steps": exploitation,
                 "strategy.base.rates.p_weight": p_weight,
             },
-            task_fields={"encoding": "graph"},
+            task_fields={"encoding": "graph", "credit": "own"},
             post="online",
         )
         for name, (organism, generations, exploitation, p_weight) in D3_RUNS.items()
