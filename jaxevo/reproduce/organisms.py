@@ -225,12 +225,7 @@ def _parts_figure(parts: Mapping[str, np.ndarray], path: Path) -> None:
         ("3-module part {1,2,5}", "big"),
         ("2-module part {3,4}", "small"),
     ):
-        values = parts[key]
-        g = np.arange(1, values.shape[0] + 1)
-        (line,) = ax.plot(g, values.mean(-1), label=label)
-        ax.fill_between(
-            g, values.min(-1), values.max(-1), alpha=0.2, color=line.get_color()
-        )
+        R.mean_band(ax, np.arange(1, parts[key].shape[0] + 1), parts[key], label)
     ax.axvline(10.5, color="0.5", linestyle=":", label="undocking")
     ax.set_xlabel("generation (from 1)")
     ax.set_ylabel("best STRAIGHTON of the part")

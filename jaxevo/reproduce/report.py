@@ -217,6 +217,14 @@ def _figure(nrows: int = 1, ncols: int = 1, size=(7.0, 3.2)):
     return fig, axes
 
 
+def mean_band(ax, x: np.ndarray, values: np.ndarray, label: str) -> None:
+    """Plot the mean over the last axis of ``values`` (x, R) and its min-max band."""
+    (line,) = ax.plot(x, values.mean(-1), label=label)
+    ax.fill_between(
+        x, values.min(-1), values.max(-1), alpha=0.2, color=line.get_color()
+    )
+
+
 def curves_figure(
     runs_by_label: Mapping[str, Run], metric: str, path: Path, ylabel: str
 ) -> None:
@@ -225,11 +233,7 @@ def curves_figure(
     ax = axes[0]
     for label, run in runs_by_label.items():
         values = np.asarray(run.metrics[metric])[:, 0, :]
-        g = np.arange(values.shape[0])
-        (line,) = ax.plot(g, values.mean(-1), label=label)
-        ax.fill_between(
-            g, values.min(-1), values.max(-1), alpha=0.2, color=line.get_color()
-        )
+        mean_band(ax, np.arange(values.shape[0]), values, label)
     ax.set_xlabel("generation")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
@@ -1055,9 +1059,7 @@ def _sizes_figure(run: Run, path: Path) -> None:
         strict=True,
     ):
         values = np.asarray(run.metrics[metric])[:, 0, :]
-        g = np.arange(values.shape[0])
-        ax.plot(g, values.mean(-1), label="mean over replications")
-        ax.fill_between(g, values.min(-1), values.max(-1), alpha=0.2)
+        mean_band(ax, np.arange(values.shape[0]), values, "mean over replications")
         for x, text in marks:
             ax.axvline(x, color="0.5", linestyle=":")
             ax.text(x, ax.get_ylim()[1], text, rotation=90, va="top", fontsize=6)

@@ -311,7 +311,8 @@ def run_experiment(
         aside = path.with_name(f"{path.name}.{why}-{stamp}")
         path.rename(aside)
         reason = " (run with other settings)" if why == "stale" else ""
-        log(f"reproduce: {exp.key}: a {why} run{reason} moved to {aside}")
+        article = "a" if why == "stale" else "an"
+        log(f"reproduce: {exp.key}: {article} {why} run{reason} moved to {aside}")
     path.parent.mkdir(parents=True, exist_ok=True)
     started, t0, load_start = _utc(), time.perf_counter(), _load()
     log(f"reproduce: {exp.key}: running {exp.task} ({started})")
