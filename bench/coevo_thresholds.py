@@ -12,6 +12,7 @@ of consecutive groups of 4 seeds (the tests run seeds 0-3). Run:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -102,12 +103,38 @@ def medea(n: int) -> None:
     _stats("medea spread gain", medea_gain(spread), group=MEDEA_SWARMS)
 
 
+def medea_control(n: int) -> None:
+    """mEDEA against its control (genomes copied from any active robot), same keys:
+    per swarm, the mean spread of the second half of the lifetimes, mEDEA - control."""
+    from jaxevo_tasks.medea import online_evolution
+
+    keys = jax.vmap(jax.random.key)(np.arange(n))
+    late = {}
+    for transfer in ("heard", "random"):
+        task = dataclasses.replace(get("medea"), transfer=transfer)
+        params = task.default_params()
+        run = jax.jit(
+            jax.vmap(
+                lambda k, t=task, p=params: online_evolution(k, t, p, MEDEA_LIFETIMES)
+            )
+        )
+        spread = np.asarray(run(keys)["spread"])
+        late[transfer] = spread[:, MEDEA_LIFETIMES // 2 :].mean(axis=1)
+        _stats(f"medea ({transfer}) late spread", late[transfer], group=MEDEA_SWARMS)
+    _stats(
+        "medea - control late spread",
+        late["heard"] - late["random"],
+        group=MEDEA_SWARMS,
+    )
+
+
 MEASURES = {
     "team": team,
     "pursuit": pursuit,
     "predator-prey": predator_prey,
     "collective": collective,
     "medea": medea,
+    "medea-control": medea_control,
 }
 
 if __name__ == "__main__":

@@ -14,6 +14,11 @@ There is no fitness and no central selection: genomes that make their robot meet
 others spread. The robots keep their poses from one lifetime to the next (the swarm is
 never reset).
 
+``transfer="random"`` is the control condition without that environment-driven
+selection: a robot that heard someone takes the genome of a robot drawn uniformly
+among all the other active robots, heard or not (who stays active is decided as in
+mEDEA), so a genome's chance to be copied no longer depends on whom its robot met.
+
 ``run_online`` / ``online_evolution`` run the whole process as one jitted
 ``lax.scan`` over lifetimes (each a scan over steps), like the organisms' online
 evolution. Per lifetime they record the swarm's mean "spread", the number of robots
@@ -52,11 +57,19 @@ from jaxevo.envs.world2d import (
     make_params,
     swarm_params,
 )
-from jaxevo.tasks import EvalResult, Task, check_int_fields, clone, register
+from jaxevo.tasks import (
+    EvalResult,
+    Task,
+    check_choice_fields,
+    check_int_fields,
+    clone,
+    register,
+)
 from jaxevo.types import PRNGKey
 from jaxevo_tasks._swarm_common import active_weights, net_forward, net_size
 
 N_IR, N_OUT = 8, 2
+TRANSFERS = ("heard", "random")
 
 
 @struct.dataclass
@@ -84,6 +97,7 @@ class Medea(Task):
         lifetimes: lifetimes of ``run_online`` by default.
         arena_size: side of the square arena (m).
         w_max: weights and biases in [-w_max, w_max].
+        transfer: ``"heard"`` (mEDEA) or ``"random"`` (the control condition).
     """
 
     n_robots: int = 10
@@ -91,6 +105,7 @@ class Medea(Task):
     lifetimes: int = 40
     arena_size: float = 0.8
     w_max: float = 5.0
+    transfer: str = "heard"
 
     name = "medea"
     description = "mEDEA (Bredeche & Montanier 2012): online embodied swarm evolution"
@@ -103,6 +118,7 @@ class Medea(Task):
 
     def __post_init__(self):
         check_int_fields(self, ("n_robots", "lifetime", "lifetimes"))
+        check_choice_fields(self, {"transfer": TRANSFERS})
         if self.n_robots < 2:
             raise ValueError(
                 f"{self.name}: n_robots must be >= 2 (genomes spread between robots), "
@@ -197,7 +213,9 @@ def online_evolution(
     Returns:
         ``spread`` (L,) mean number of robots each active robot reached, ``n_active``
         (L,), ``genomes`` (L, K, D) and ``active`` (L, K) at the start of each
-        lifetime, ``final_pose`` (L, K, 3).
+        lifetime, ``heard`` (L, K, K) (robot i received robot j's genome), ``donor``
+        (L, K) the robot whose genome each robot takes next (-1: none, it falls
+        silent), ``final_pose`` (L, K, 3).
     """
     k = task.n_robots
     k_reset, k_genomes, k_run = jax.random.split(key, 3)
@@ -215,13 +233,19 @@ def online_evolution(
         n_active = jnp.sum(active)
         spread = jnp.sum(jnp.where(active, reached, 0.0)) / jnp.maximum(n_active, 1)
         scores = jax.random.uniform(k_pick, (k, k))
-        pick = jnp.argmax(jnp.where(heard, scores, -1.0), axis=1)
+        if task.transfer == "heard":
+            donors = heard
+        else:  # the control: any other active robot, met or not
+            donors = active[None, :] & ~jnp.eye(k, dtype=bool)
+        pick = jnp.argmax(jnp.where(donors, scores, -1.0), axis=1)
         noise = params.sigma * jax.random.normal(k_mutate, genomes.shape)
         offspring = jnp.clip(genomes[pick] + noise, task.low, task.high)
         got = jnp.any(heard, axis=1)
         record = {
             "spread": spread,
             "n_active": n_active,
+            "heard": heard,
+            "donor": jnp.where(got, pick, -1),
             "genomes": genomes,
             "active": active,
             "final_pose": poses[-1],

@@ -114,6 +114,31 @@ def test_medea_without_neighbours_falls_silent():
         run_online(jax.random.key(0), task, 0)
 
 
+def test_medea_takes_a_heard_genome_and_the_control_any_active_one():
+    base = dataclasses.replace(get("medea"), lifetime=30)
+    params = base.default_params().replace(sigma=jnp.float32(0.0))
+    for transfer in ("heard", "random"):
+        task = dataclasses.replace(base, transfer=transfer)
+        rec = jax.device_get(online_evolution(jax.random.key(3), task, params, 6))
+        heard, donor, active = rec["heard"], rec["donor"], rec["active"]
+        took = donor >= 0
+        # silent next lifetime exactly when nobody was heard (both conditions)
+        np.testing.assert_array_equal(took, heard.any(-1))
+        np.testing.assert_array_equal(rec["active"][1:], took[:-1])
+        lt, i = np.nonzero(took)
+        j = donor[lt, i]
+        assert np.all(j != i) and np.all(active[lt, j])  # another active robot
+        # sigma 0: the next genome is the donor's, unchanged
+        np.testing.assert_array_equal(
+            rec["genomes"][lt[lt < 5] + 1, i[lt < 5]], rec["genomes"][lt, j][lt < 5]
+        )
+        from_heard = heard[lt, i, j]
+        if transfer == "heard":
+            assert from_heard.all()
+        else:  # the control also copies robots that were never met
+            assert not from_heard.all()
+
+
 @pytest.mark.learning
 @pytest.mark.slow
 def test_predator_prey_arms_race():
