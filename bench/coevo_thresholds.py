@@ -121,10 +121,15 @@ def medea_control(n: int) -> None:
         spread = np.asarray(run(keys)["spread"])
         late[transfer] = spread[:, MEDEA_LIFETIMES // 2 :].mean(axis=1)
         _stats(f"medea ({transfer}) late spread", late[transfer], group=MEDEA_SWARMS)
-    _stats(
-        "medea - control late spread",
-        late["heard"] - late["random"],
-        group=MEDEA_SWARMS,
+    difference = late["heard"] - late["random"]
+    _stats("medea - control late spread", difference, group=MEDEA_SWARMS)
+    from scipy.stats import wilcoxon
+
+    test = wilcoxon(late["heard"], late["random"])
+    print(
+        f"medea vs control, paired by key: Wilcoxon signed-rank W {test.statistic:.1f}, "
+        f"two-sided p {test.pvalue:.2g}; mean difference {difference.mean():+.3f}",
+        flush=True,
     )
 
 

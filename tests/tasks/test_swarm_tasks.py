@@ -4,9 +4,12 @@ foraging (teams, shared food) and mEDEA (online embodied evolution).
 Each task's bookkeeping is checked against its definition (zero-sum match fitness, the
 shared food never eaten twice, mEDEA's silence without neighbours), same key -> same
 result; predator-prey and collective foraging learn (thresholds from
-bench/coevo_thresholds.py over 20 seeds). mEDEA has no learning test: its spread
-gain is too weak and noisy at this swarm size for a threshold that holds (see the
-bench script).
+bench/coevo_thresholds.py over 20 seeds). mEDEA's spread gain over time is too weak
+and noisy at this swarm size for a threshold that holds, but against its control
+condition (genomes copied from any active robot) it is clear: over 64 swarms the
+late spread of mEDEA minus the control's, same keys, had the group means 0.35..0.79
+for the 8 groups of 8 swarms (40 of 64 swarms > 0); the test asserts > 0.1 for one
+group.
 """
 
 import dataclasses
@@ -137,6 +140,21 @@ def test_medea_takes_a_heard_genome_and_the_control_any_active_one():
             assert from_heard.all()
         else:  # the control also copies robots that were never met
             assert not from_heard.all()
+
+
+@pytest.mark.learning
+def test_medea_spreads_more_than_its_control():
+    lifetimes, swarms = 40, 8  # bench/coevo_thresholds.py's MEDEA_LIFETIMES, group
+    keys = jax.vmap(jax.random.key)(np.arange(swarms))
+    late = {}
+    for transfer in ("heard", "random"):
+        task = dataclasses.replace(get("medea"), transfer=transfer)
+        params = task.default_params()
+        run = jax.jit(
+            jax.vmap(lambda k, t=task, p=params: online_evolution(k, t, p, lifetimes))
+        )
+        late[transfer] = np.asarray(run(keys)["spread"])[:, lifetimes // 2 :].mean(1)
+    assert float(np.mean(late["heard"] - late["random"])) > 0.1
 
 
 @pytest.mark.learning
