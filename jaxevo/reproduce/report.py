@@ -692,7 +692,7 @@ def _behaviour(run: Run) -> list[dict[str, Any]]:
 def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
     """Paper 001 rows (generation from which the task is completed), the comparison
     of the two nets, the behaviour tables and the figure."""
-    rows, comparisons, tables, figures = [], [], [], []
+    rows, comparisons, tables, figures, movement = [], [], [], [], []
     for key, label, paper_gen in (
         ("001/foraging-recurrent", "recurrent (b)", 3),
         ("001/foraging-feedforward", "feed-forward (a)", 10),
@@ -734,6 +734,11 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
             )
         )
         tables.append({"kind": "behaviour", "net": label, "rows": behaviour})
+        moves = Counter(b["movement"] for b in behaviour)
+        movement.append(
+            f"{label}: {moves.most_common(1)[0][0]} in {moves.most_common(1)[0][1]} "
+            f"of {len(behaviour)} generations, forward in {moves.get('Forward', 0)}"
+        )
     rec, ff = found["001/foraging-recurrent"], found["001/foraging-feedforward"]
     if rec is not None and ff is not None:
         comparisons.append(
@@ -749,6 +754,12 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
             )
         )
     readings, remark = _foraging_readings(found)
+    remarks = [remark] if remark else []
+    if movement:
+        remarks.append(
+            "The elites' most common movement in the per-generation test (the paper's "
+            "completing elites move forward): " + "; ".join(movement) + "."
+        )
     if readings is not None:
         tables.append(readings)
     main = ("001/foraging-recurrent", "001/foraging-feedforward")
@@ -761,7 +772,7 @@ def paper001(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
         "rows": rows,
         "comparisons": comparisons,
         "tables": tables,
-        "remarks": [remark] if remark else [],
+        "remarks": remarks,
         "figures": figures,
     }
 
