@@ -37,7 +37,7 @@ QUADRUPED_PAIRS = (
     ("spine 1-4", 1, 4, 2, ("anti-phase",)),
     ("front feet 2-3", 2, 3, 2, ("in phase",)),
     ("diagonal 3-6", 3, 6, 2, ("in phase",)),
-    ("diagonal 3-6", 3, 6, 10, ("anti-phase", "out of phase", "still")),
+    ("diagonal 3-6", 3, 6, 10, ("anti-phase", "out of phase")),  # both moving
     ("rear feet 6-7", 6, 7, 10, ("anti-phase", "out of phase")),
 )
 TABLE_PAIRS = ((1, 4), (2, 3), (3, 6), (6, 7), (2, 6), (3, 7))
