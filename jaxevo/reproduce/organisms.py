@@ -272,6 +272,7 @@ def section(found: Mapping[str, R.Run | None], img: Path) -> dict[str, Any]:
             )
     e5, e10 = found.get("003/d3-quadruped-e5"), found.get("003/d3-quadruped-e10")
     if e5 is not None and e10 is not None:
+        # the thesis states no winner: the test is reported, without a verdict
         comparisons.append(
             R.comparison(
                 "5 steps",
@@ -283,6 +284,7 @@ def section(found: Mapping[str, R.Run | None], img: Path) -> dict[str, Any]:
                 [e5, e10],
                 digits=2,
             )
+            | {"verdict": R.NO_VERDICT}
         )
     have = {
         key.split("/")[1]: found[key] for key in D3_CLAIMS if found.get(key) is not None
