@@ -62,7 +62,8 @@ class Run:
         """Settings and provenance of the run, as the rows print them."""
         return {
             "experiment": self.exp.key,
-            "task": self.config["task"],
+            "task": self.exp.task
+            + "".join(f", {k}={v}" for k, v in sorted(self.exp.task_fields.items())),
             "replications": len(self.config["seeds"]),
             "generations": self.summary["generations_done"],
             "pop": self.config["pop_size"],
