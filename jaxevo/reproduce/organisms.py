@@ -22,6 +22,7 @@ A count is *reproduced* when at least half of the replications show it,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -286,6 +287,22 @@ def section(found: Mapping[str, R.Run | None], img: Path) -> dict[str, Any]:
             )
             | {"verdict": R.NO_VERDICT}
         )
+    remarks = []
+    quad = [found.get(k) for k in ("003/d3-quadruped-e5", "003/d3-quadruped-e10")]
+    n = next((len(r.config["seeds"]) for r in quad if r is not None), None)
+    if n is not None:
+        need = (n + 1) // 2
+        chance = sum(
+            math.comb(n, k) * (1 / 3) ** k * (2 / 3) ** (n - k)
+            for k in range(need, n + 1)
+        )
+        remarks.append(
+            f"The gait counts are weak evidence at {n} replications: a phase relation "
+            f"that a run shows by chance one time in three is counted in at least "
+            f"{need} of {n} replications with probability {chance:.2f}. The two "
+            "quadruped runs share their seeds, and their first structural generation "
+            "is the 5th or the 10th, so their generation-2 gaits are the same runs."
+        )
     have = {
         key.split("/")[1]: found[key] for key in D3_CLAIMS if found.get(key) is not None
     }
@@ -301,5 +318,6 @@ def section(found: Mapping[str, R.Run | None], img: Path) -> dict[str, Any]:
         "rows": rows,
         "tables": tables,
         "comparisons": comparisons,
+        "remarks": remarks,
         "figures": figures,
     }

@@ -647,6 +647,7 @@ def paper003(found: Mapping[str, Run | None], img: Path) -> dict[str, Any]:
     tables += d3["tables"]
     comparisons += d3["comparisons"]
     figures += d3["figures"]
+    remarks += d3["remarks"]
     return {
         "paper": "003",
         "rows": rows,
