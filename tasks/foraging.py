@@ -17,7 +17,8 @@ motion finite; it rewards moving at about 4/9 of full speed). ``V = |ml + mr|``.
 ``ml, mr`` are the wheel speeds achieved, as fractions of the maximum (in [-1, 1]),
 times ``speed_norm`` (default 0.5, so that V and D lie in [0, 1] as in Floreano &
 Mondada and a full-speed straight step scores 1; ``task.speed_norm=1`` gives the
-unscaled printing). In a step that ends in a collision the body is blocked and both
+unscaled printing; ``speed_term="forward"`` reads V as forward speed only,
+``max(0, ml + mr)``). In a step that ends in a collision the body is blocked and both
 speeds count as 0 (Floreano & Mondada measured the wheels; without this a robot
 reversing into a wall through the e-puck's rear blind spot, IR reading ~0.36, scores
 ~0.64 per step standing still, which evolution finds). ``maxIR`` / ``maxLight`` are
@@ -108,6 +109,7 @@ from jaxevo.tasks import (
 from jaxevo_tasks.obstacle import NOISE_KINDS, GenomeMap, Policy, draw_replay
 
 SQRT_TERMS = ("abs_diff", "paper")
+SPEED_TERMS = ("abs", "forward")
 N_IR, N_LIGHT, N_GROUND, N_HIDDEN, N_MOTORS = 8, 4, 2, 4, 2
 N_INPUTS = N_IR + N_LIGHT + N_GROUND
 LIGHT_SENSORS = (0, 2, 5, 7)  # e-puck ps0, ps2, ps5, ps7
@@ -196,6 +198,8 @@ class Foraging(Task):
         n_trials: trials (random starts) averaged per evaluation.
         recurrent: hidden recurrence and direct input -> motor links (controller b).
         sqrt_term: ``"abs_diff"`` (sqrt|ml - mr|, default) or ``"paper"`` (sqrt|ml + mr|).
+        speed_term: ``"abs"`` (V = |ml + mr|, default) or ``"forward"`` (V = max(0,
+            ml + mr): backward motion earns nothing).
         w_max: weights and biases in ``[-w_max, w_max]``.
         noise: sensor noise kind (``none``, ``uniform``, ``gaussian``; relative, level
             ``env.sensors.noise_level``).
@@ -205,6 +209,7 @@ class Foraging(Task):
     n_trials: int = 2
     recurrent: bool = False
     sqrt_term: str = "abs_diff"
+    speed_term: str = "abs"
     w_max: float = 5.0
     noise: str = "none"
 
@@ -230,7 +235,10 @@ class Foraging(Task):
 
     def __post_init__(self):
         check_int_fields(self, ("n_steps", "n_trials"))
-        check_choice_fields(self, {"sqrt_term": SQRT_TERMS, "noise": NOISE_KINDS})
+        check_choice_fields(
+            self,
+            {"sqrt_term": SQRT_TERMS, "speed_term": SPEED_TERMS, "noise": NOISE_KINDS},
+        )
         if not self.w_max > 0:
             raise ValueError(f"{self.name}: w_max must be > 0, got {self.w_max!r}")
         # Built eagerly (never inside a trace); not a dataclass field.
@@ -319,8 +327,11 @@ class Foraging(Task):
         """The three terms of eq. 1 for one step (after the move, at ``obs``)."""
         ml = params.speed_norm * command[0]
         mr = params.speed_norm * command[1]
-        speed = jnp.abs(ml + mr)
-        inner = jnp.abs(ml - mr) if self.sqrt_term == "abs_diff" else speed
+        signed = ml + mr
+        speed = (
+            jnp.abs(signed) if self.speed_term == "abs" else jnp.maximum(signed, 0.0)
+        )
+        inner = jnp.abs(ml - mr) if self.sqrt_term == "abs_diff" else jnp.abs(signed)
         max_ir = jnp.max(obs.ir)
         max_light = jnp.max(obs.light)
         on_food = jnp.any(obs.ground < params.food_threshold).astype(jnp.float32)

@@ -91,6 +91,7 @@ FORAGING_READINGS = {
     "light-0.5": ({"env.sensors.light_range": 0.5}, {}, {}),
     "noise": ({}, {"noise": "gaussian"}, {}),
     "fitness-printed": ({}, {"sqrt_term": "paper"}, {}),
+    "forward-speed": ({}, {"speed_term": "forward"}, {}),
     "crossover": (
         {"strategy.crossover_rate": 0.5},
         {},

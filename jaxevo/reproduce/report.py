@@ -841,7 +841,8 @@ def _foraging_readings(found: Mapping[str, Run | None]) -> tuple[dict | None, st
         "kind": "grid",
         "caption": "The readings the paper leaves open, each run for both nets "
         "(light range 0.15 / 0.5 m instead of 0.3; 5 % Gaussian sensor noise; the "
-        "printed fitness sqrt(|ml + mr|) instead of sqrt(|ml - mr|); single-point "
+        "printed fitness sqrt(|ml + mr|) instead of sqrt(|ml - mr|); forward speed "
+        "only, V = max(0, ml + mr) instead of |ml + mr|; single-point "
         "crossover at rate 0.5): the first generation whose elites complete the "
         "task in at least half of the replications, the most replications "
         "completing at any generation, the best fitness of the last generation and "
