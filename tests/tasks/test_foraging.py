@@ -132,9 +132,10 @@ def test_genome_to_motor_commands_matches_float64_reference(task):
     np.testing.assert_allclose(np.asarray(got), expected, atol=2e-6)
 
 
+@pytest.mark.parametrize("speed_term", fo.SPEED_TERMS)
 @pytest.mark.parametrize("sqrt_term", fo.SQRT_TERMS)
-def test_step_reward_matches_equation_1(sqrt_term):
-    task = dataclasses.replace(SHORT, sqrt_term=sqrt_term)
+def test_step_reward_matches_equation_1(sqrt_term, speed_term):
+    task = dataclasses.replace(SHORT, sqrt_term=sqrt_term, speed_term=speed_term)
     params = task.default_params()
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -148,7 +149,8 @@ def test_step_reward_matches_equation_1(sqrt_term):
         got = task.step_reward(jnp.asarray(command, jnp.float32), obs, params)
         ml, mr = 0.5 * command
         inner = abs(ml - mr) if sqrt_term == "abs_diff" else abs(ml + mr)
-        motion = abs(ml + mr) * (1 - np.sqrt(inner)) * (1 - ir.max())
+        speed = abs(ml + mr) if speed_term == "abs" else max(ml + mr, 0.0)
+        motion = speed * (1 - np.sqrt(inner)) * (1 - ir.max())
         on_food = float(ground.min() < 0.5)
         np.testing.assert_allclose(float(got["motion"]), motion, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(float(got["light"]), -0.5 * light.max(), rtol=1e-6)
