@@ -106,20 +106,12 @@ def medea(n: int) -> None:
 def medea_control(n: int) -> None:
     """mEDEA against its control (genomes copied from any active robot), same keys:
     per swarm, the mean spread of the second half of the lifetimes, mEDEA - control."""
-    from jaxevo_tasks.medea import online_evolution
+    from jaxevo_tasks.medea import late_spread
 
-    keys = jax.vmap(jax.random.key)(np.arange(n))
     late = {}
     for transfer in ("heard", "random"):
         task = dataclasses.replace(get("medea"), transfer=transfer)
-        params = task.default_params()
-        run = jax.jit(
-            jax.vmap(
-                lambda k, t=task, p=params: online_evolution(k, t, p, MEDEA_LIFETIMES)
-            )
-        )
-        spread = np.asarray(run(keys)["spread"])
-        late[transfer] = spread[:, MEDEA_LIFETIMES // 2 :].mean(axis=1)
+        late[transfer] = late_spread(np.arange(n), task, MEDEA_LIFETIMES)
         _stats(f"medea ({transfer}) late spread", late[transfer], group=MEDEA_SWARMS)
     difference = late["heard"] - late["random"]
     _stats("medea - control late spread", difference, group=MEDEA_SWARMS)

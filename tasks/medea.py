@@ -258,6 +258,16 @@ def online_evolution(
     return records
 
 
+def late_spread(seeds, task: Medea, lifetimes: int) -> np.ndarray:
+    """Per swarm (``jax.random.key(seed)``), the mean spread of the second half of
+    ``lifetimes`` lifetimes of ``online_evolution`` with the task's default params;
+    one compiled program over all swarms."""
+    params = task.default_params()
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds))
+    run = jax.jit(jax.vmap(lambda k: online_evolution(k, task, params, lifetimes)))
+    return np.asarray(run(keys)["spread"])[:, lifetimes // 2 :].mean(axis=1)
+
+
 @functools.partial(jax.jit, static_argnums=(1, 2))
 def _run(key, task, lifetimes, params):
     return online_evolution(key, task, params, lifetimes)

@@ -22,7 +22,7 @@ import pytest
 from jaxevo.analysis.coevolution import master_tournament, run_tournament
 from jaxevo.runner import evolve, make_config, resolve
 from jaxevo.tasks import get
-from jaxevo_tasks.medea import online_evolution, run_online
+from jaxevo_tasks.medea import late_spread, online_evolution, run_online
 from tests.run.test_coevolution import TRIALS
 
 PREDATOR = dict(generations=15, pop_size=16, seeds=4, chunk=15, quick=True)
@@ -145,15 +145,14 @@ def test_medea_takes_a_heard_genome_and_the_control_any_active_one():
 @pytest.mark.learning
 def test_medea_spreads_more_than_its_control():
     lifetimes, swarms = 40, 8  # bench/coevo_thresholds.py's MEDEA_LIFETIMES, group
-    keys = jax.vmap(jax.random.key)(np.arange(swarms))
-    late = {}
-    for transfer in ("heard", "random"):
-        task = dataclasses.replace(get("medea"), transfer=transfer)
-        params = task.default_params()
-        run = jax.jit(
-            jax.vmap(lambda k, t=task, p=params: online_evolution(k, t, p, lifetimes))
+    late = {
+        transfer: late_spread(
+            np.arange(swarms),
+            dataclasses.replace(get("medea"), transfer=transfer),
+            lifetimes,
         )
-        late[transfer] = np.asarray(run(keys)["spread"])[:, lifetimes // 2 :].mean(1)
+        for transfer in ("heard", "random")
+    }
     assert float(np.mean(late["heard"] - late["random"])) > 0.1
 
 
