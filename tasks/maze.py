@@ -338,6 +338,10 @@ class MazeTask(Task):
     seeds = 1
     stop_at_goal = True
     radar = True
+    #: novelty search's archive in the classic experiment (``arm_settings``): static
+    #: options, and the starting add threshold (descriptor units)
+    novelty_archive = {"archive_add": "threshold", "archive_size": 256}
+    novelty_threshold = 0.1
 
     def __post_init__(self):
         check_int_fields(self, ("n_steps", "spike_window"))
@@ -563,6 +567,10 @@ class HardMaze(MazeTask):
         "fitness -distance to goal, descriptor final (x, y)"
     )
     quick = {"generations": 30, "pop_size": 64}
+    # Lehman & Stanley's archive: unbounded, a dynamic threshold starting at 6 map
+    # units (6 cm of the 1.95 m the descriptor spans)
+    novelty_archive = {"archive_add": "dynamic", "archive_size": 2048}
+    novelty_threshold = 0.03
 
     def default_params(self) -> MazeParams:
         return MazeParams(
@@ -692,12 +700,23 @@ if (
 
 # ------------------------------------------------------------ the classic experiment
 
-#: GA settings shared by the fitness arm and novelty search's base GA: truncation
-#: selection of the best 20 %, one elite, every gene mutated with sigma 0.1.
-ARM_OVERRIDES = {
-    "ga": {"strategy.mutation_rate": 1.0, "strategy.mutation_sigma": 0.1},
-    "novelty": {},
-}
+#: The arms of the classic experiment. GA settings shared by the fitness arm and
+#: novelty search's base GA: truncation selection of the best 20 %, one elite, every
+#: gene mutated with sigma 0.1.
+ARMS = ("ga", "novelty")
+
+
+def arm_settings(task: MazeTask, arm: str) -> tuple[dict, dict]:
+    """Static strategy options and ``--set`` overrides of one arm on ``task``:
+    novelty search's archive rule, size and starting threshold come from the task
+    (``novelty_archive``, ``novelty_threshold``)."""
+    if arm == "ga":
+        return {}, {"strategy.mutation_rate": 1.0, "strategy.mutation_sigma": 0.1}
+    if arm == "novelty":
+        return dict(task.novelty_archive), {
+            "strategy.add_threshold": task.novelty_threshold
+        }
+    raise ValueError(f"unknown arm {arm!r}; choose {' or '.join(ARMS)}")
 
 
 def experiment(
@@ -720,11 +739,12 @@ def experiment(
     per replication and the wall time.
     """
     from jaxevo.runner import evolve
+    from jaxevo.tasks import get
 
+    task_obj = get(task) if isinstance(task, str) else task
     summary: dict[str, Any] = {}
     for arm in arms:
-        if arm not in ARM_OVERRIDES:
-            raise ValueError(f"unknown arm {arm!r}; choose ga or novelty")
+        options, overrides = arm_settings(task_obj, arm)
         result = evolve(
             task,
             out=None if out is None else Path(out) / arm,
@@ -734,7 +754,8 @@ def experiment(
             generations=generations,
             pop_size=pop_size,
             quick=quick,
-            overrides=ARM_OVERRIDES[arm],
+            strategy_options=options,
+            overrides=overrides,
         )
         solved = np.asarray(result.metrics["term_solved"])[:, 0, :] > 0.5  # (G, R)
         first = np.where(solved.any(0), np.argmax(solved, axis=0), -1)
@@ -762,6 +783,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--pop", type=int)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", help="write run directories <out>/ga, <out>/novelty")
+    parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
     args = parser.parse_args(argv)
     summary = experiment(
         args.task,
@@ -771,6 +793,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         pop_size=args.pop,
         quick=args.quick,
         out=args.out,
+        arms=args.arms,
     )
     for arm, row in summary.items():
         print(

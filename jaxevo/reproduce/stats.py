@@ -1,4 +1,4 @@
-"""Two-sample statistics of the reproduction report, in NumPy.
+"""Two-sample statistics of the reproduction reports, in NumPy.
 
 Mann-Whitney U (Mann & Whitney 1947) with the p-value of ``scipy.stats.mannwhitneyu``'s
 default (``method="auto"``, ``use_continuity=True``): the exact distribution of U when
@@ -8,6 +8,9 @@ approximation with the tie-corrected variance
 of 0.5. Effect sizes: the common-language effect size ``U1 / (n1 n2)`` (the
 probability that a value of the first sample beats one of the second, ties counting
 half) and the rank-biserial correlation ``2 U1 / (n1 n2) - 1``.
+
+Fisher's exact test (Fisher 1922) of two success counts, two-sided as
+``scipy.stats.fisher_exact``.
 """
 
 from __future__ import annotations
@@ -147,3 +150,50 @@ def mann_whitney(
         cles=cles,
         rank_biserial=2.0 * cles - 1.0,
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class Fisher:
+    """Result of ``fisher_exact``.
+
+    Attributes:
+        p: two-sided p-value (the tables as likely as the observed one or less).
+        odds_ratio: ``(a d) / (b c)`` of the table (inf where ``b c = 0 < a d``, NaN
+            where both are 0).
+    """
+
+    p: float
+    odds_ratio: float
+
+
+def fisher_exact(successes_1: int, n_1: int, successes_2: int, n_2: int) -> Fisher:
+    """Fisher's exact test of two success counts (``successes_i`` of ``n_i``).
+
+    The 2 x 2 table ``[[s1, n1 - s1], [s2, n2 - s2]]`` with its margins fixed; the
+    two-sided p-value sums the hypergeometric probabilities of every table no more
+    likely than the observed one (relative tolerance 1e-7, as
+    ``scipy.stats.fisher_exact``).
+    """
+    for name, value in (("n_1", n_1), ("n_2", n_2)):
+        if value < 1:
+            raise ValueError(f"fisher_exact needs {name} >= 1, got {value}")
+    if not (0 <= successes_1 <= n_1 and 0 <= successes_2 <= n_2):
+        raise ValueError("fisher_exact needs 0 <= successes <= n in each sample")
+    total_success = successes_1 + successes_2
+    low = max(0, total_success - n_2)
+    high = min(n_1, total_success)
+    probs = np.array(
+        [
+            math.comb(n_1, k) * math.comb(n_2, total_success - k)
+            for k in range(low, high + 1)
+        ],
+        np.float64,
+    )
+    probs /= probs.sum()
+    observed = probs[successes_1 - low]
+    p = float(probs[probs <= observed * (1.0 + 1e-7)].sum())
+    a, b = successes_1, n_1 - successes_1
+    c, d = successes_2, n_2 - successes_2
+    num, den = a * d, b * c
+    odds = float("nan") if num == den == 0 else (math.inf if den == 0 else num / den)
+    return Fisher(p=min(p, 1.0), odds_ratio=odds)

@@ -14,15 +14,20 @@ instead of the task fitness:
 
 The novelty archive is a ring buffer of ``archive_size`` descriptors (when full, the
 oldest entry is overwritten). ``archive_add="threshold"``: an individual enters if its
-novelty exceeds ``params.add_threshold`` (Lehman & Stanley's rule with a fixed
-threshold: the dynamic adjustment of the threshold is not implemented);
+novelty exceeds the threshold, which starts at ``params.add_threshold`` and stays
+there; ``archive_add="dynamic"``: the same with Lehman & Stanley's adjustment of the
+threshold after each generation (as in their novelty-search code): after
+``lower_after`` generations in a row with no entry it is multiplied by
+``params.lower_factor`` (0.95; never below ``params.threshold_floor``), and after a
+generation with at least ``raise_at`` entries by ``params.raise_factor`` (1.2);
 ``archive_add="random"``: each valid individual enters with probability
 ``params.add_rate`` (Lehman & Stanley 2011's alternative, as in Gomes et al. 2015).
 Invalid individuals (non-finite fitness, gene or descriptor) score -inf and never enter.
 
 ``tell(state, genomes, fitness, descriptors=...)`` returns the standard metrics (on the
 task fitness) plus ``novelty_mean`` / ``novelty_max`` (over valid individuals) and
-``archive_size`` (filled archive slots). Importing this module registers ``"novelty"``.
+``archive_size`` (filled archive slots) and ``novelty_threshold`` (the threshold the
+next generation meets). Importing this module registers ``"novelty"``.
 """
 
 from __future__ import annotations
@@ -41,7 +46,7 @@ from jaxevo.strategies.map_elites import DescriptorTell, hashable_options
 from jaxevo.types import WORST_FITNESS
 
 COMBINES = ("novelty", "weighted")
-ARCHIVE_ADDS = ("threshold", "random")
+ARCHIVE_ADDS = ("threshold", "dynamic", "random")
 
 
 @struct.dataclass
@@ -49,6 +54,9 @@ class NoveltyParams:
     novelty_weight: jax.Array  # weight of novelty in combine="weighted"
     add_threshold: jax.Array  # novelty above which an individual enters the archive
     add_rate: jax.Array  # archive_add="random": probability of entering
+    threshold_floor: jax.Array  # "dynamic": the threshold never falls below this
+    lower_factor: jax.Array  # "dynamic": factor after lower_after empty generations
+    raise_factor: jax.Array  # "dynamic": factor after a generation of >= raise_at
     base: Any  # the base strategy's params
 
 
@@ -58,6 +66,8 @@ class NoveltyState(StrategyState):
     archive: jax.Array  # (A, n_descriptors) float32 descriptors
     filled: jax.Array  # (A,) bool
     pointer: jax.Array  # int32, next ring slot
+    threshold: jax.Array  # float32, the novelty an individual must exceed to enter
+    idle: jax.Array  # int32, generations in a row without an entry ("dynamic")
     rng: jax.Array  # key for archive_add="random" (set by ask)
 
 
@@ -65,14 +75,16 @@ class NoveltyState(StrategyState):
 class NoveltySearch(DescriptorTell):
     """Novelty search over a base strategy (see the module docstring).
 
-    Static options: n_descriptors, k, archive_size, archive_add, combine, base,
-    base_options, genome_kind.
+    Static options: n_descriptors, k, archive_size, archive_add, lower_after,
+    raise_at, combine, base, base_options, genome_kind.
     """
 
     n_descriptors: int = 2
     k: int = 15
     archive_size: int = 256
     archive_add: str = "threshold"
+    lower_after: int = 10
+    raise_at: int = 4
     combine: str = "novelty"
     base: str = "ga"
     base_options: Any = ()
@@ -94,7 +106,13 @@ class NoveltySearch(DescriptorTell):
     def _validate(self) -> None:
         from jaxevo import strategies
 
-        for name, low in (("n_descriptors", 1), ("k", 1), ("archive_size", 1)):
+        for name, low in (
+            ("n_descriptors", 1),
+            ("k", 1),
+            ("archive_size", 1),
+            ("lower_after", 1),
+            ("raise_at", 1),
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer):
                 raise ValueError(f"{name} must be an int, got {value!r}")
@@ -147,6 +165,9 @@ class NoveltySearch(DescriptorTell):
             novelty_weight=f(0.5),
             add_threshold=f(0.1),
             add_rate=f(0.05),
+            threshold_floor=f(0.01),
+            lower_factor=f(0.95),
+            raise_factor=f(1.2),
             base=self._base_defaults(),
         )
 
@@ -165,6 +186,9 @@ class NoveltySearch(DescriptorTell):
             "novelty_weight": (0.0, 1.0),
             "add_threshold": (0.0, float("inf")),
             "add_rate": (0.0, 1.0),
+            "threshold_floor": (0.0, float("inf")),
+            "lower_factor": (0.0, 1.0),
+            "raise_factor": (1.0, float("inf")),
         }
 
     def check_params(self, params: Any) -> None:
@@ -196,6 +220,8 @@ class NoveltySearch(DescriptorTell):
             archive=jnp.zeros((self.archive_size, self.n_descriptors), jnp.float32),
             filled=jnp.zeros((self.archive_size,), bool),
             pointer=jnp.zeros((), jnp.int32),
+            threshold=jnp.asarray(params.add_threshold, jnp.float32),
+            idle=jnp.zeros((), jnp.int32),
             rng=k_rng,
         )
 
@@ -216,13 +242,16 @@ class NoveltySearch(DescriptorTell):
             score = p.novelty_weight * novelty + (1.0 - p.novelty_weight) * clean
         score = jnp.where(valid, score, WORST_FITNESS)
         base, _ = self._base.tell(state.base, genomes, score)
-        if self.archive_add == "threshold":
-            add = valid & (novelty > p.add_threshold)
-        else:
+        if self.archive_add == "random":
             add = valid & (jax.random.uniform(state.rng, (self.pop_size,)) < p.add_rate)
+        else:
+            add = valid & (novelty > state.threshold)
         archive, filled, pointer = arc.ring_add(
             state.archive, state.filled, state.pointer, descriptors, add
         )
+        threshold, idle = state.threshold, state.idle
+        if self.archive_add == "dynamic":
+            threshold, idle = self._adjust_threshold(p, threshold, idle, add)
         any_valid = jnp.any(valid)
         n_valid = jnp.maximum(jnp.sum(valid), 1).astype(jnp.float32)
         metrics = {
@@ -231,9 +260,33 @@ class NoveltySearch(DescriptorTell):
             ),
             "novelty_max": jnp.max(jnp.where(valid, novelty, 0.0)),
             "archive_size": jnp.sum(filled).astype(jnp.float32),
+            "novelty_threshold": threshold,
         }
-        new = state.replace(base=base, archive=archive, filled=filled, pointer=pointer)
+        new = state.replace(
+            base=base,
+            archive=archive,
+            filled=filled,
+            pointer=pointer,
+            threshold=threshold,
+            idle=idle,
+        )
         return new, metrics
+
+    def _adjust_threshold(self, p, threshold, idle, add):
+        """Lehman & Stanley's rule: lower the threshold after ``lower_after`` empty
+        generations in a row (then count again), raise it after a generation with at
+        least ``raise_at`` entries."""
+        entries = jnp.sum(add)
+        idle = jnp.where(entries == 0, idle + 1, 0)
+        lower = idle >= self.lower_after
+        threshold = jnp.where(
+            lower, jnp.maximum(threshold * p.lower_factor, p.threshold_floor), threshold
+        )
+        idle = jnp.where(lower, 0, idle)
+        threshold = jnp.where(
+            entries >= self.raise_at, threshold * p.raise_factor, threshold
+        )
+        return threshold.astype(jnp.float32), idle.astype(jnp.int32)
 
 
 def _register() -> None:

@@ -432,3 +432,53 @@ def test_novelty_scores_told_to_the_ga_equal_numpy_for_each_combination():
             )
             np.testing.assert_allclose(m["novelty_max"], nov.max(), rtol=1e-5)
         assert int(m["archive_size"]) == int(np.asarray(state.filled).sum()) > 0
+
+
+def test_dynamic_threshold_follows_lehman_and_stanley_rule():
+    """``archive_add="dynamic"``: entries are individuals above the current threshold;
+    after a generation with >= raise_at entries the threshold grows by raise_factor,
+    after lower_after empty generations in a row it shrinks by lower_factor (never
+    below the floor). A plain Python reference of the rule, fed the same novelties
+    (k-NN, NumPy), predicts the threshold and archive size of every generation."""
+    rng = np.random.default_rng(3)
+    pop, k = 10, 3
+    ns = S.make("novelty", pop_size=pop, genome_size=2, k=k, archive_size=64,
+                archive_add="dynamic", lower_after=3, raise_at=4)  # fmt: skip
+    params = ns.default_params().replace(
+        add_threshold=jnp.float32(0.05),
+        threshold_floor=jnp.float32(0.04),
+        lower_factor=jnp.float32(0.8),
+    )
+    state = ns.init(jax.random.key(0), params)
+    threshold, idle, n_archive = 0.05, 0, 0
+    raised = lowered = 0
+    for gen in range(40):
+        genomes, state = ns.ask(jax.random.key(gen + 1), state)
+        # spread behaviours early (many entries), then one tight cluster (none)
+        spread = 1.0 if gen < 4 else 1e-3
+        desc = jnp.asarray(0.5 + spread * rng.uniform(-0.5, 0.5, (pop, 2)), jnp.float32)
+        nov = ref_knn(
+            np.asarray(desc, np.float64), np.ones(pop, bool),
+            np.asarray(state.archive, np.float64), np.asarray(state.filled), k,
+        )  # fmt: skip
+        entries = int(np.sum(nov > threshold))
+        n_archive = min(n_archive + entries, 64)
+        idle = idle + 1 if entries == 0 else 0
+        if idle >= 3:
+            threshold, idle, lowered = max(threshold * 0.8, 0.04), 0, lowered + 1
+        if entries >= 4:
+            threshold, raised = threshold * 1.2, raised + 1
+        state, m = ns.tell(state, genomes, jnp.zeros(pop), descriptors=desc)
+        np.testing.assert_allclose(float(m["novelty_threshold"]), threshold, rtol=1e-5)
+        assert int(m["archive_size"]) == n_archive
+    assert raised >= 1 and lowered >= 2  # both branches ran
+    assert threshold == pytest.approx(0.04)  # and the floor held
+
+
+def test_fixed_threshold_never_moves():
+    ns = S.make("novelty", pop_size=8, genome_size=2, k=3, archive_size=16)
+    state = ns.init(jax.random.key(0), ns.default_params())
+    for gen in range(5):
+        genomes, state = ns.ask(jax.random.key(gen + 1), state)
+        state, m = ns.tell(state, genomes, jnp.zeros(8), descriptors=genomes)
+        assert float(m["novelty_threshold"]) == pytest.approx(0.1)

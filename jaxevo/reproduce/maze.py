@@ -1,0 +1,366 @@
+"""Lehman & Stanley's (2011) hard-maze experiment: objective fitness against novelty
+search, from run directories to a report regenerated from them.
+
+    python -m jaxevo.reproduce.maze [--scale paper|quick|tiny] [--out DIR]
+        [--arms ga novelty] [--report-only] [--doc FILE]
+
+Each arm (``jaxevo_tasks.maze.arm_settings``: the GA told the fitness
+``-distance to the goal``, or novelty search over the same GA with Lehman &
+Stanley's dynamic archive threshold) is one run directory ``OUT/<arm>`` of the
+``hard-maze`` task, every replication a vmapped axis of one program, plus the marker
+``study.json`` (the settings, the commit of the code, the machine, start and end
+time, wall seconds), written last. A finished arm with today's settings is kept; an
+unfinished one (no marker) with today's settings is resumed from its checkpoint,
+bit-exactly; any other is moved aside to ``<arm>.stale-<time>``. Two processes may
+run the two arms at once (``--arms ga`` and ``--arms novelty``, same ``--out``).
+
+The report (``docs/MAZE.md`` at paper scale, else ``OUT/MAZE.md``; ``maze.json``
+beside it holds every value it prints, ``img/`` its figure) reads every finished arm:
+the replications that reached the goal (success: within the task's success radius at
+the end of an episode, in any generation), the evaluations until the first success,
+the smallest final distance to the goal, and the comparisons: Fisher's exact test of
+the success counts, Mann-Whitney U of the smallest distances.
+
+Scales: ``paper`` is the paper's population (250) for 500 generations (125,000
+evaluations per replication), 10 replications; ``quick`` and ``tiny`` are reduced.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TASK = "hard-maze"
+MARKER = "study.json"
+VALUES = "maze.json"
+FIGURE = "maze_hard_distance.png"
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+    """Replications, population and generations of one arm."""
+
+    seeds: int
+    pop_size: int
+    generations: int
+    reduced: bool = False
+
+    @property
+    def evaluations(self) -> int:
+        """Evaluations per replication."""
+        return self.pop_size * self.generations
+
+
+SCALES = {
+    "paper": Scale(seeds=10, pop_size=250, generations=500),
+    "quick": Scale(seeds=4, pop_size=100, generations=60, reduced=True),
+    "tiny": Scale(seeds=2, pop_size=8, generations=2, reduced=True),
+}
+
+
+def _settings(arm: str, scale: Scale) -> dict[str, Any]:
+    from jaxevo.tasks import get
+    from jaxevo_tasks.maze import arm_settings
+
+    options, overrides = arm_settings(get(TASK), arm)
+    return {
+        "task": TASK,
+        "arm": arm,
+        **dataclasses.asdict(scale),
+        "strategy_options": options,
+        "overrides": overrides,
+    }
+
+
+def _started_config_matches(path: Path, settings: Mapping[str, Any]) -> bool:
+    """Whether an unfinished run directory was started with ``settings``."""
+    try:
+        config = json.loads((path / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (
+        config.get("task") == settings["task"]
+        and config.get("strategy") == settings["arm"]
+        and config.get("generations") == settings["generations"]
+        and config.get("pop_size") == settings["pop_size"]
+        and config.get("seeds") == list(range(settings["seeds"]))
+        and config.get("strategy_options") == settings["strategy_options"]
+        and config.get("overrides") == settings["overrides"]
+    )
+
+
+def _utc() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def run_arm(out: str | Path, arm: str, scale: Scale, log=print) -> Path:
+    """Run (or resume, or keep) one arm's run directory ``out/<arm>``."""
+    from jaxevo.reproduce.runs import code_commit, machine
+    from jaxevo.runner import evolve, resume
+
+    code = code_commit()
+    settings = _settings(arm, scale)
+    path = Path(out) / arm
+    marker = path / MARKER
+    if marker.is_file():
+        if json.loads(marker.read_text()).get("settings") == settings:
+            log(f"maze: {arm}: finished before, kept ({path})")
+            return path
+    resumable = not marker.is_file() and _started_config_matches(path, settings)
+    if path.exists() and not resumable:
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+        aside = path.with_name(f"{path.name}.stale-{stamp}")
+        path.rename(aside)
+        log(f"maze: {arm}: a run with other settings moved to {aside}")
+    started, t0 = _utc(), time.perf_counter()
+    if path.exists() and (path / "checkpoints").is_dir():
+        log(f"maze: {arm}: resuming the unfinished run in {path}")
+        resume(path)
+    else:
+        if path.exists():  # started, but no checkpoint yet: start again
+            stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+            path.rename(path.with_name(f"{path.name}.unfinished-{stamp}"))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log(f"maze: {arm}: running {TASK} ({started})")
+        evolve(
+            TASK,
+            out=path,
+            strategy=arm,
+            seeds=scale.seeds,
+            generations=scale.generations,
+            pop_size=scale.pop_size,
+            strategy_options=settings["strategy_options"],
+            overrides=settings["overrides"],
+        )
+    wall = time.perf_counter() - t0
+    record = {
+        "settings": settings,
+        "commit": code,
+        "machine": machine(),
+        "started": started,
+        "finished": _utc(),
+        "wall_s": round(wall, 1),
+    }
+    marker.write_text(json.dumps(record, indent=1) + "\n")
+    log(f"maze: {arm}: done in {wall:.0f} s")
+    return path
+
+
+# ------------------------------------------------------------------- the report
+def arm_values(path: Path) -> dict[str, Any]:
+    """Success, evaluations to success and distances of one finished arm."""
+    from jaxevo.runner import rundir
+
+    record = json.loads((path / MARKER).read_text())
+    pop = record["settings"]["pop_size"]
+    _, metrics = rundir.read_metrics(path / "metrics.csv")
+    solved = np.asarray(metrics["term_solved"])[:, 0, :] > 0.5  # (G, R)
+    distance = np.asarray(metrics["term_distance"], np.float64)[:, 0, :]
+    first = [int(np.argmax(c)) if c.any() else None for c in solved.T]
+    evaluations = [None if g is None else (g + 1) * pop for g in first]
+    reached = [e for e in evaluations if e is not None]
+    best = distance.min(0)
+    return {
+        "commit": record["commit"],
+        "machine": record["machine"],
+        "started": record["started"],
+        "finished": record["finished"],
+        "wall_s": record["wall_s"],
+        "settings": record["settings"],
+        "replications": int(solved.shape[1]),
+        "solved": len(reached),
+        "first_solved_generation": first,
+        "evaluations_to_solve": evaluations,
+        "median_evaluations_to_solve": float(np.median(reached)) if reached else None,
+        "best_distance": [round(float(d), 4) for d in best],
+        "median_best_distance": round(float(np.median(best)), 4),
+        "best_so_far_distance": np.minimum.accumulate(distance, axis=0),
+    }
+
+
+def collect(out: str | Path, scale: str, img_dir: str | Path) -> dict[str, Any]:
+    """Every value of the report, from the finished arms under ``out``."""
+    from jaxevo.reproduce.stats import fisher_exact, mann_whitney
+    from jaxevo_tasks.maze import ARMS
+
+    out = Path(out)
+    arms = {}
+    for arm in ARMS:
+        if (out / arm / MARKER).is_file():
+            arms[arm] = arm_values(out / arm)
+    values: dict[str, Any] = {"task": TASK, "scale": scale, "arms": {}}
+    if arms:
+        img = Path(img_dir)
+        img.mkdir(parents=True, exist_ok=True)
+        _distance_figure(arms, img / FIGURE)
+        values["figure"] = FIGURE
+    for arm, v in arms.items():
+        values["arms"][arm] = {
+            k: x for k, x in v.items() if k != "best_so_far_distance"
+        }
+    if set(arms) == {"ga", "novelty"}:
+        ga, ns = arms["ga"], arms["novelty"]
+        fisher = fisher_exact(
+            ns["solved"], ns["replications"], ga["solved"], ga["replications"]
+        )
+        mw = mann_whitney(ns["best_distance"], ga["best_distance"], "less")
+        values["comparison"] = {
+            "fisher_p": fisher.p,
+            "mann_whitney_p": mw.p,
+            "mann_whitney_method": mw.method,
+            "cles_novelty_closer": 1.0 - mw.cles,
+        }
+    return values
+
+
+def _distance_figure(arms: Mapping[str, Mapping[str, Any]], path: Path) -> None:
+    from jaxevo.reproduce.report import _figure
+
+    fig, axes = _figure(size=(7.0, 3.4))
+    ax = axes[0]
+    for arm, v in arms.items():
+        curves = v["best_so_far_distance"]  # (G, R)
+        x = (np.arange(curves.shape[0]) + 1) * v["settings"]["pop_size"]
+        (line,) = ax.plot(x, np.median(curves, 1), label=f"{arm} (median)")
+        ax.plot(x, curves, color=line.get_color(), alpha=0.25, lw=0.7)
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("closest final distance to the goal (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+
+
+def write(values: Mapping[str, Any], doc: str | Path) -> None:
+    """Write the JSON beside the document, then the document rendered from it."""
+    doc = Path(doc)
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(values, indent=1, sort_keys=True) + "\n"
+    doc.with_name(VALUES).write_text(text)
+    doc.write_text(render(json.loads(text)))
+
+
+ARM_NAMES = {"ga": "objective fitness (GA)", "novelty": "novelty search"}
+
+
+def _evals(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:,.0f}"
+
+
+def render(values: Mapping[str, Any]) -> str:
+    """The report document from its JSON values (byte for byte)."""
+    lines = [
+        "# Deceptive maze: objective fitness against novelty search",
+        "",
+        "Generated by `python -m jaxevo.reproduce.maze --report-only` from the run "
+        "directories; do not edit by hand.",
+        "",
+        'Lehman & Stanley (2011), "Abandoning objectives: evolution through the search '
+        'for novelty alone": in their hard maze, novelty search (NEAT) solved nearly '
+        "every run and objective-based NEAT few. Task `hard-maze` "
+        "(`jaxevo_tasks.maze`: the paper's map, robot and sensors; a fixed-topology "
+        "feed-forward net instead of NEAT; fitness `-final distance to the goal`). "
+        "Both arms run the same GA (truncation 20 %, one elite, every gene mutated "
+        "with sigma 0.1); novelty search tells it the k-NN novelty (k = 15) of the "
+        "final (x, y) instead of the fitness, with Lehman & Stanley's dynamic archive "
+        "threshold starting at 6 cm.",
+        "",
+    ]
+    arms = values["arms"]
+    if not arms:
+        return "\n".join([*lines, "No finished arm yet.", ""])
+    first = next(iter(arms.values()))
+    s = first["settings"]
+    scale = values["scale"] + (" (reduced)" if s["reduced"] else "")
+    lines += [
+        f"Scale: {scale}: {s['seeds']} replications x {s['generations']} generations "
+        f"x population {s['pop_size']} ({s['pop_size'] * s['generations']:,} "
+        "evaluations per replication).",
+        "",
+        "| arm | solved | median evaluations to solve | median closest distance (m) "
+        "| commit | machine | finished | wall |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for arm, v in arms.items():
+        lines.append(
+            f"| {ARM_NAMES.get(arm, arm)} | {v['solved']} of {v['replications']} "
+            f"| {_evals(v['median_evaluations_to_solve'])} "
+            f"| {v['median_best_distance']:.3f} | `{v['commit']}` | {v['machine']} "
+            f"| {v['finished']} | {v['wall_s']:.0f} s |"
+        )
+    lines.append("")
+    for arm, v in arms.items():
+        firsts = ", ".join(_evals(e) for e in v["evaluations_to_solve"])
+        dists = ", ".join(f"{d:.3f}" for d in v["best_distance"])
+        lines += [
+            f"- {ARM_NAMES.get(arm, arm)}: evaluations to the first success per "
+            f"replication: {firsts}; closest distance per replication: {dists}.",
+        ]
+    c = values.get("comparison")
+    if c:
+        ns, ga = arms["novelty"], arms["ga"]
+        lines += [
+            "",
+            f"Novelty search solved {ns['solved']} of {ns['replications']} "
+            f"replications, objective fitness {ga['solved']} of {ga['replications']} "
+            f"(Fisher's exact test, two-sided: p = {c['fisher_p']:.2g}). Closest "
+            "distance to the goal, novelty search against fitness: one-sided "
+            f"Mann-Whitney U p = {c['mann_whitney_p']:.2g} ({c['mann_whitney_method']}); "
+            "a novelty replication ends closer than a fitness one with probability "
+            f"{c['cles_novelty_closer']:.2f}.",
+        ]
+    if values.get("figure"):
+        lines += [
+            "",
+            f"![closest distance to the goal over evaluations](img/{values['figure']})",
+            "",
+            "Closest final distance to the goal so far (median line, replications "
+            "faint). The dead end the straight line to the goal runs into lies "
+            "about 0.39 m from the goal.",
+        ]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def default_doc(scale: str, out: Path) -> Path:
+    """Where the report goes by default."""
+    if scale == "paper":
+        return Path(__file__).resolve().parents[2] / "docs" / "MAZE.md"
+    return out / "MAZE.md"
+
+
+def main(argv: Sequence[str] | None = None, log=print) -> int:
+    """Run the arms (unless ``--report-only``), then regenerate the report."""
+    from jaxevo_tasks.maze import ARMS
+
+    parser = argparse.ArgumentParser(
+        prog="python -m jaxevo.reproduce.maze", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--scale", choices=tuple(SCALES), default="paper")
+    parser.add_argument("--out", help="folder of the run directories")
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    parser.add_argument(
+        "--doc", help="the report (default docs/MAZE.md at paper scale)"
+    )
+    parser.add_argument("--report-only", action="store_true")
+    args = parser.parse_args(argv)
+    out = Path(args.out) if args.out else Path("runs") / f"maze-{args.scale}"
+    doc = Path(args.doc) if args.doc else default_doc(args.scale, out)
+    if not args.report_only:
+        for arm in args.arms:
+            run_arm(out, arm, SCALES[args.scale], log=log)
+    write(collect(out, args.scale, doc.parent / "img"), doc)
+    log(f"maze: wrote {doc} and {doc.with_name(VALUES)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
