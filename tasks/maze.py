@@ -700,10 +700,11 @@ if (
 
 # ------------------------------------------------------------ the classic experiment
 
-#: The arms of the classic experiment. GA settings shared by the fitness arm and
-#: novelty search's base GA: truncation selection of the best 20 %, one elite, every
-#: gene mutated with sigma 0.1.
-ARMS = ("ga", "novelty")
+#: The arms of the classic experiment, and MAP-Elites (the maze tasks' own strategy:
+#: their grid over the final (x, y) and iso-line emitter) as a third. GA settings shared
+#: by the fitness arm and novelty search's base GA: truncation selection of the best
+#: 20 %, one elite, every gene mutated with sigma 0.1.
+ARMS = ("ga", "novelty", "map-elites")
 
 
 def arm_settings(task: MazeTask, arm: str) -> tuple[dict, dict]:
@@ -716,7 +717,9 @@ def arm_settings(task: MazeTask, arm: str) -> tuple[dict, dict]:
         return dict(task.novelty_archive), {
             "strategy.add_threshold": task.novelty_threshold
         }
-    raise ValueError(f"unknown arm {arm!r}; choose {' or '.join(ARMS)}")
+    if arm == "map-elites":
+        return {}, {}
+    raise ValueError(f"unknown arm {arm!r}; choose one of {', '.join(ARMS)}")
 
 
 def experiment(
@@ -783,7 +786,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--pop", type=int)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out", help="write run directories <out>/ga, <out>/novelty")
-    parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
+    parser.add_argument("--arms", nargs="+", default=["ga", "novelty"], choices=ARMS)
     args = parser.parse_args(argv)
     summary = experiment(
         args.task,

@@ -18,8 +18,10 @@ The report (``docs/MAZE.md`` at paper scale, else ``OUT/MAZE.md``; ``maze.json``
 beside it holds every value it prints, ``img/`` its figure) reads every finished arm:
 the replications that reached the goal (success: within the task's success radius at
 the end of an episode, in any generation), the evaluations until the first success,
-the smallest final distance to the goal, and the comparisons: Fisher's exact test of
-the success counts, Mann-Whitney U of the smallest distances.
+the smallest final distance to the goal, and the comparisons of every arm with the
+fitness arm: Fisher's exact test of the success counts, Mann-Whitney U of the smallest
+distances. A third arm, MAP-Elites (the task's own grid and emitter), is not in the
+paper: it shows where quality-diversity stands on the same budget.
 
 Scales: ``paper`` is the paper's population (250) for 500 generations (125,000
 evaluations per replication), 10 replications; ``quick`` and ``tiny`` are reduced.
@@ -92,8 +94,11 @@ def _started_config_matches(path: Path, settings: Mapping[str, Any]) -> bool:
         and config.get("generations") == settings["generations"]
         and config.get("pop_size") == settings["pop_size"]
         and config.get("seeds") == list(range(settings["seeds"]))
-        and config.get("strategy_options") == settings["strategy_options"]
         and config.get("overrides") == settings["overrides"]
+        and all(
+            config.get("strategy_options", {}).get(k) == v
+            for k, v in settings["strategy_options"].items()
+        )
     )
 
 
@@ -206,18 +211,22 @@ def collect(out: str | Path, scale: str, img_dir: str | Path) -> dict[str, Any]:
         values["arms"][arm] = {
             k: x for k, x in v.items() if k != "best_so_far_distance"
         }
-    if set(arms) == {"ga", "novelty"}:
-        ga, ns = arms["ga"], arms["novelty"]
-        fisher = fisher_exact(
-            ns["solved"], ns["replications"], ga["solved"], ga["replications"]
-        )
-        mw = mann_whitney(ns["best_distance"], ga["best_distance"], "less")
-        values["comparison"] = {
-            "fisher_p": fisher.p,
-            "mann_whitney_p": mw.p,
-            "mann_whitney_method": mw.method,
-            "cles_novelty_closer": 1.0 - mw.cles,
-        }
+    values["comparisons"] = {}
+    if "ga" in arms:
+        ga = arms["ga"]
+        for arm, v in arms.items():
+            if arm == "ga":
+                continue
+            fisher = fisher_exact(
+                v["solved"], v["replications"], ga["solved"], ga["replications"]
+            )
+            mw = mann_whitney(v["best_distance"], ga["best_distance"], "less")
+            values["comparisons"][arm] = {
+                "fisher_p": fisher.p,
+                "mann_whitney_p": mw.p,
+                "mann_whitney_method": mw.method,
+                "cles_closer": 1.0 - mw.cles,
+            }
     return values
 
 
@@ -248,7 +257,11 @@ def write(values: Mapping[str, Any], doc: str | Path) -> None:
     doc.write_text(render(json.loads(text)))
 
 
-ARM_NAMES = {"ga": "objective fitness (GA)", "novelty": "novelty search"}
+ARM_NAMES = {
+    "ga": "objective fitness (GA)",
+    "novelty": "novelty search",
+    "map-elites": "MAP-Elites",
+}
 
 
 def _evals(x: float | None) -> str:
@@ -268,13 +281,19 @@ def render(values: Mapping[str, Any]) -> str:
         "every run and objective-based NEAT few. Task `hard-maze` "
         "(`jaxevo_tasks.maze`: the paper's map, robot and sensors; a fixed-topology "
         "feed-forward net instead of NEAT; fitness `-final distance to the goal`). "
-        "Both arms run the same GA (truncation 20 %, one elite, every gene mutated "
-        "with sigma 0.1); novelty search tells it the k-NN novelty (k = 15) of the "
-        "final (x, y) instead of the fitness, with Lehman & Stanley's dynamic archive "
-        "threshold starting at 6 cm.",
+        "The fitness and novelty arms run the same GA (truncation 20 %, one elite, "
+        "every gene mutated with sigma 0.1); novelty search tells it the k-NN "
+        "novelty (k = 15) of the final (x, y) instead of the fitness, with Lehman & "
+        "Stanley's dynamic archive threshold starting at 6 cm.",
         "",
     ]
     arms = values["arms"]
+    if "map-elites" in arms:
+        lines[-2] += (
+            " MAP-Elites, not in the paper, keeps the best individual of each cell "
+            "of a 20 x 20 grid over the final (x, y) and varies its elites "
+            "(iso-line, sigma 0.1): quality-diversity on the same budget."
+        )
     if not arms:
         return "\n".join([*lines, "No finished arm yet.", ""])
     first = next(iter(arms.values()))
@@ -304,18 +323,19 @@ def render(values: Mapping[str, Any]) -> str:
             f"- {ARM_NAMES.get(arm, arm)}: evaluations to the first success per "
             f"replication: {firsts}; closest distance per replication: {dists}.",
         ]
-    c = values.get("comparison")
-    if c:
-        ns, ga = arms["novelty"], arms["ga"]
+    for arm, c in values["comparisons"].items():
+        v, ga = arms[arm], arms["ga"]
+        name = ARM_NAMES.get(arm, arm)
         lines += [
             "",
-            f"Novelty search solved {ns['solved']} of {ns['replications']} "
-            f"replications, objective fitness {ga['solved']} of {ga['replications']} "
-            f"(Fisher's exact test, two-sided: p = {c['fisher_p']:.2g}). Closest "
-            "distance to the goal, novelty search against fitness: one-sided "
-            f"Mann-Whitney U p = {c['mann_whitney_p']:.2g} ({c['mann_whitney_method']}); "
-            "a novelty replication ends closer than a fitness one with probability "
-            f"{c['cles_novelty_closer']:.2f}.",
+            f"{name[0].upper()}{name[1:]} solved {v['solved']} of "
+            f"{v['replications']} replications, objective fitness {ga['solved']} of "
+            f"{ga['replications']} (Fisher's exact test, two-sided: "
+            f"p = {c['fisher_p']:.2g}). Closest distance to the goal, {name} against "
+            "fitness: one-sided Mann-Whitney U "
+            f"p = {c['mann_whitney_p']:.2g} ({c['mann_whitney_method']}); one of its "
+            "replications ends closer than a fitness one with probability "
+            f"{c['cles_closer']:.2f}.",
         ]
     if values.get("figure"):
         lines += [

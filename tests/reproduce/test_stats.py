@@ -1,10 +1,11 @@
-"""Mann-Whitney U of jaxevo.reproduce.stats against scipy.stats.mannwhitneyu."""
+"""Mann-Whitney U and Fisher's exact test of jaxevo.reproduce.stats against
+scipy.stats.mannwhitneyu and scipy.stats.fisher_exact."""
 
 import numpy as np
 import pytest
 from scipy import stats
 
-from jaxevo.reproduce.stats import mann_whitney, rank_data
+from jaxevo.reproduce.stats import fisher_exact, mann_whitney, rank_data
 
 
 def _samples(rng, tied: bool):
@@ -49,3 +50,26 @@ def test_bad_input_is_one_line_value_error():
         mann_whitney([], [2.0])
     with pytest.raises(ValueError, match="finite"):
         mann_whitney([np.nan], [2.0])
+
+
+def test_fisher_exact_matches_scipy():
+    """300 random 2 x 2 tables (samples of 1..40, all-or-none counts included): the
+    two-sided p and the odds ratio equal scipy's to 1e-12."""
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        n1, n2 = (int(n) for n in rng.integers(1, 41, 2))
+        s1, s2 = int(rng.integers(0, n1 + 1)), int(rng.integers(0, n2 + 1))
+        got = fisher_exact(s1, n1, s2, n2)
+        ref = stats.fisher_exact([[s1, n1 - s1], [s2, n2 - s2]])
+        assert got.p == pytest.approx(ref.pvalue, rel=1e-12, abs=1e-15)
+        if np.isnan(ref.statistic):
+            assert np.isnan(got.odds_ratio)
+        else:
+            assert got.odds_ratio == pytest.approx(ref.statistic, rel=1e-12)
+
+
+def test_fisher_exact_bad_counts_are_one_line_errors():
+    with pytest.raises(ValueError, match="n_1 >= 1"):
+        fisher_exact(0, 0, 1, 2)
+    with pytest.raises(ValueError, match="0 <= successes <= n"):
+        fisher_exact(3, 2, 1, 2)
