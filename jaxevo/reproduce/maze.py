@@ -173,7 +173,11 @@ def arm_values(path: Path) -> dict[str, Any]:
     evaluations = [None if g is None else (g + 1) * pop for g in first]
     reached = [e for e in evaluations if e is not None]
     best = distance.min(0)
+    from jaxevo.tasks import get
+
+    radius = float(np.asarray(get(TASK).default_params().success_radius))
     return {
+        "success_radius": radius,
         "commit": record["commit"],
         "machine": record["machine"],
         "started": record["started"],
@@ -191,8 +195,11 @@ def arm_values(path: Path) -> dict[str, Any]:
     }
 
 
-def collect(out: str | Path, scale: str, img_dir: str | Path) -> dict[str, Any]:
-    """Every value of the report, from the finished arms under ``out``."""
+def collect(
+    out: str | Path, scale: str, img_dir: str | Path, *, replays: bool = True
+) -> dict[str, Any]:
+    """Every value of the report, from the finished arms under ``out`` (``replays``:
+    also replay every replication's best individual and draw one path per arm)."""
     from jaxevo.reproduce.stats import fisher_exact, mann_whitney
     from jaxevo_tasks.maze import ARMS
 
@@ -207,6 +214,8 @@ def collect(out: str | Path, scale: str, img_dir: str | Path) -> dict[str, Any]:
         img.mkdir(parents=True, exist_ok=True)
         _distance_figure(arms, img / FIGURE)
         values["figure"] = FIGURE
+        if replays:
+            values["paths"] = _replays(out, arms, img)
     for arm, v in arms.items():
         values["arms"][arm] = {
             k: x for k, x in v.items() if k != "best_so_far_distance"
@@ -230,20 +239,87 @@ def collect(out: str | Path, scale: str, img_dir: str | Path) -> dict[str, Any]:
     return values
 
 
+def _replays(out: Path, arms: Mapping[str, dict[str, Any]], img: Path) -> list[list]:
+    """Replay every arm's best individual of each replication (``jaxevo replay``'s
+    program, key 0): adds ``replay_distance`` / ``replay_solved`` per replication to
+    ``arms`` and draws the first replication whose replay reaches the goal (else
+    replication 0). Returns [[arm, replication, file], ...]."""
+    import tempfile
+
+    from jaxevo.runner.inspect import replay
+
+    drawn = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for arm, v in arms.items():
+            distances = []
+            for r in range(v["replications"]):
+                rollout = replay(out / arm, Path(scratch) / f"{r}.png", replication=r)
+                distances.append(round(float(rollout["distance"][-1]), 4))
+            solved = [bool(d < v["success_radius"]) for d in distances]
+            v["replay_distance"], v["replay_solved"] = distances, sum(solved)
+            v["moved_start_solved"] = _robustness(out / arm, v["success_radius"])
+            replication = solved.index(True) if any(solved) else 0
+            name = f"maze_hard_{arm}_path.png"
+            (Path(scratch) / f"{replication}.png").replace(img / name)
+            drawn.append([arm, replication, name])
+    return drawn
+
+
+#: start offsets (m) of the robustness check, each along x and along y
+START_OFFSETS = (-1e-3, -1e-4, -1e-5, -1e-6, 1e-6, 1e-5, 1e-4, 1e-3)
+
+
+def _robustness(path: Path, radius: float) -> list[float]:
+    """Per replication, the share of ``START_OFFSETS`` start positions (moved along x
+    or y, 16 in all) from which its best individual reaches the goal."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxevo.runner import rundir
+    from jaxevo.tasks import get
+
+    task = get(TASK)
+    params = task.default_params()
+    arena = params.env.arena
+    offsets = np.zeros((2 * len(START_OFFSETS), 4), np.float32)
+    for i, d in enumerate(START_OFFSETS):
+        offsets[2 * i, [0, 2]] = d
+        offsets[2 * i + 1, [1, 3]] = d
+
+    def distance(genome, offset):
+        moved = arena.replace(start_region=arena.start_region + offset)
+        p = params.replace(env=params.env.replace(arena=moved))
+        return task.evaluate(jax.random.key(0), genome, p).terms["distance"]
+
+    over_starts = jax.vmap(distance, in_axes=(None, 0))
+    genomes = jnp.asarray(rundir.read_best(path / rundir.BEST)["genomes"][0])
+    d = jax.jit(jax.vmap(over_starts, in_axes=(0, None)))(genomes, jnp.asarray(offsets))
+    return [round(float(x), 3) for x in np.mean(np.asarray(d) < radius, axis=1)]
+
+
 def _distance_figure(arms: Mapping[str, Mapping[str, Any]], path: Path) -> None:
     from jaxevo.reproduce.report import _figure
 
-    fig, axes = _figure(size=(7.0, 3.4))
-    ax = axes[0]
+    fig, (solved_ax, dist_ax) = _figure(1, 2, size=(9.0, 3.4))
     for arm, v in arms.items():
         curves = v["best_so_far_distance"]  # (G, R)
-        x = (np.arange(curves.shape[0]) + 1) * v["settings"]["pop_size"]
-        (line,) = ax.plot(x, np.median(curves, 1), label=f"{arm} (median)")
-        ax.plot(x, curves, color=line.get_color(), alpha=0.25, lw=0.7)
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel("closest final distance to the goal (m)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+        pop = v["settings"]["pop_size"]
+        x = (np.arange(curves.shape[0]) + 1) * pop
+        first = np.asarray(
+            [np.inf if e is None else e for e in v["evaluations_to_solve"]]
+        )
+        share = (first[None, :] <= x[:, None]).mean(1)
+        name = ARM_NAMES.get(arm, arm)
+        (line,) = solved_ax.step(x, share, where="post", label=name)
+        dist_ax.plot(x, np.median(curves, 1), color=line.get_color(), label=name)
+        dist_ax.plot(x, curves, color=line.get_color(), alpha=0.25, lw=0.7)
+    solved_ax.set_ylabel("replications solved")
+    solved_ax.set_ylim(-0.02, 1.02)
+    dist_ax.set_ylabel("closest final distance to the goal (m)")
+    for ax in (solved_ax, dist_ax):
+        ax.set_xlabel("evaluations")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
 
@@ -304,13 +380,16 @@ def render(values: Mapping[str, Any]) -> str:
         f"x population {s['pop_size']} ({s['pop_size'] * s['generations']:,} "
         "evaluations per replication).",
         "",
-        "| arm | solved | median evaluations to solve | median closest distance (m) "
+        "| arm | solved | best replayed: solves | median evaluations to solve "
+        "(solved ones) | median closest distance (m) "
         "| commit | machine | finished | wall |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for arm, v in arms.items():
+        replayed = v.get("replay_solved")
         lines.append(
             f"| {ARM_NAMES.get(arm, arm)} | {v['solved']} of {v['replications']} "
+            f"| {'n/a' if replayed is None else replayed} "
             f"| {_evals(v['median_evaluations_to_solve'])} "
             f"| {v['median_best_distance']:.3f} | `{v['commit']}` | {v['machine']} "
             f"| {v['finished']} | {v['wall_s']:.0f} s |"
@@ -319,9 +398,30 @@ def render(values: Mapping[str, Any]) -> str:
     for arm, v in arms.items():
         firsts = ", ".join(_evals(e) for e in v["evaluations_to_solve"])
         dists = ", ".join(f"{d:.3f}" for d in v["best_distance"])
-        lines += [
+        line = (
             f"- {ARM_NAMES.get(arm, arm)}: evaluations to the first success per "
-            f"replication: {firsts}; closest distance per replication: {dists}.",
+            f"replication: {firsts}; closest distance per replication: {dists}"
+        )
+        if v.get("replay_distance") is not None:
+            again = ", ".join(f"{d:.3f}" for d in v["replay_distance"])
+            moved = ", ".join(f"{m:.2f}" for m in v["moved_start_solved"])
+            line += (
+                f"; its best individual replayed ends at: {again}; share of the 16 "
+                f"moved starts from which it reaches the goal: {moved}"
+            )
+        lines.append(line + ".")
+    if any(v.get("replay_distance") is not None for v in arms.values()):
+        lines += [
+            "",
+            "*Replayed*: `jaxevo replay`'s program (one genome, key 0; the task has "
+            "no noise) re-runs each replication's best individual. Where it ends "
+            "elsewhere than in evolution, the path is chaotic: it slides along walls, "
+            "and the float rounding of a differently compiled program (one genome "
+            "instead of a batch of 250 in a scan) sends it another way. "
+            '"Solved" counts what evolution scored. *Moved starts*: the same best '
+            "individual started 1 um to 1 mm away along x or y (16 starts: "
+            f"{', '.join(f'{d:g}' for d in START_OFFSETS)} m); a share well below 1 "
+            "means that a solution is one path among neighbours that fail.",
         ]
     for arm, c in values["comparisons"].items():
         v, ga = arms[arm], arms["ga"]
@@ -337,14 +437,39 @@ def render(values: Mapping[str, Any]) -> str:
             "replications ends closer than a fitness one with probability "
             f"{c['cles_closer']:.2f}.",
         ]
+    c = values["comparisons"].get("novelty")
+    if c:
+        ns, ga = arms["novelty"], arms["ga"]
+        ordered = ns["solved"] > ga["solved"] and c["fisher_p"] < 0.05
+        verdict = "reproduced" if ordered else "not reproduced"
+        lines += [
+            "",
+            f"**Verdict: the paper's ordering (novelty search solves the hard maze "
+            f"more often than objective fitness) is {verdict}** "
+            f"({ns['solved']} against {ga['solved']} of {ns['replications']}, "
+            f"p = {c['fisher_p']:.2g}). The paper's rate (nearly every run) is not "
+            f"matched: {ns['solved']} of {ns['replications']} within "
+            f"{ns['settings']['pop_size'] * ns['settings']['generations']:,} "
+            "evaluations (our controller is a fixed-topology net; the paper's "
+            "evolved with NEAT).",
+        ]
     if values.get("figure"):
         lines += [
             "",
-            f"![closest distance to the goal over evaluations](img/{values['figure']})",
+            f"![success and distance to the goal over evaluations](img/{values['figure']})",
             "",
-            "Closest final distance to the goal so far (median line, replications "
-            "faint). The dead end the straight line to the goal runs into lies "
-            "about 0.39 m from the goal.",
+            "Left: share of the replications that reached the goal so far. Right: "
+            "closest final distance to the goal so far (median line, replications "
+            "faint). The dead end that the straight line to the goal runs into lies "
+            "0.39 m from the goal.",
+        ]
+    for arm, replication, name in values.get("paths", []):
+        lines += [
+            "",
+            f"![{arm} path](img/{name})",
+            "",
+            f"{ARM_NAMES.get(arm, arm)}: the best individual of replication "
+            f"{replication} replayed (`jaxevo replay`).",
         ]
     lines.append("")
     return "\n".join(lines)

@@ -45,7 +45,7 @@ def test_report_counts_successes_and_compares_the_arms(tmp_path):
     ns[2:, 3] = 0.01
     _fake_arm(tmp_path, "ga", ga, pop=10)
     _fake_arm(tmp_path, "novelty", ns, pop=10)
-    values = maze.collect(tmp_path, "tiny", tmp_path / "img")
+    values = maze.collect(tmp_path, "tiny", tmp_path / "img", replays=False)
     g, n = values["arms"]["ga"], values["arms"]["novelty"]
     assert (g["solved"], n["solved"]) == (1, 3)
     assert g["evaluations_to_solve"] == [30, None, None, None, None]
@@ -60,7 +60,7 @@ def test_report_counts_successes_and_compares_the_arms(tmp_path):
     assert (tmp_path / "img" / maze.FIGURE).is_file()
     maze.write(values, tmp_path / "MAZE.md")
     text = (tmp_path / "MAZE.md").read_text()
-    assert "| novelty search | 3 of 5 | 30 |" in text
+    assert "| novelty search | 3 of 5 | n/a | 30 |" in text
     assert text == maze.render(json.loads((tmp_path / maze.VALUES).read_text()))
 
 
