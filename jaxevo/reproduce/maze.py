@@ -378,7 +378,13 @@ def render(values: Mapping[str, Any]) -> str:
     lines += [
         f"Scale: {scale}: {s['seeds']} replications x {s['generations']} generations "
         f"x population {s['pop_size']} ({s['pop_size'] * s['generations']:,} "
-        "evaluations per replication).",
+        "evaluations per replication)"
+        + (
+            ": the paper's population; the budget is ours (the paper is not in "
+            "this repository to check its run length)."
+            if values["scale"] == "paper"
+            else "."
+        ),
         "",
         "| arm | solved | best replayed: solves | median evaluations to solve "
         "(solved ones) | median closest distance (m) "

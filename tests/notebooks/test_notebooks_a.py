@@ -22,9 +22,10 @@ EXPECTED = {
 }
 
 
-# Notebook 02 (70 s on 2 CPU cores) runs with JAXEVO_SLOW_TESTS=1; its tasks and the
-# C3 tests keep their own tests in tests/tasks/test_paper002.py.
-SLOW = ("02_ctrnn_vs_pnn.ipynb",)
+# Notebooks 02 (70 s on 2 CPU cores) and 03 (25 s) run with JAXEVO_SLOW_TESTS=1; their
+# tasks, the C3 tests and paper 001's generation test keep their own tests in
+# tests/tasks/test_paper002.py and tests/tasks/test_foraging.py.
+SLOW = ("02_ctrnn_vs_pnn.ipynb", "03_foraging.ipynb")
 
 
 @pytest.mark.parametrize(

@@ -2,8 +2,9 @@
 (torn temporary files of the checkpoint, the best genomes and the config, a kill between
 the two renames of the checkpoint rotation, half-appended metrics rows) resumes and ends
 bit-identical to an uninterrupted run. The harness is bench/crash.py's (20 trials of a
-paper task there); here one toy-task run directory takes eight kills in a row (six at
-forced stages, one during start-up, one at a random generation)."""
+paper task there); here one toy-task run directory takes kills in a row (the default
+suite three at forced stages; with JAXEVO_SLOW_TESTS=1 all six forced stages, one
+during start-up and one at a random generation), then resumes to the end."""
 
 import signal
 
@@ -41,7 +42,16 @@ def test_harness_args_match_the_reference_config():
     assert args[args.index("--chunk") + 1] == "2"
 
 
-def test_eight_kills_in_a_row_then_resume_is_bit_identical(tmp_path, reference):
+# The default suite kills at the first three forced stages (about 25 s of child
+# processes); JAXEVO_SLOW_TESTS=1 runs all six and the two random kills.
+@pytest.mark.parametrize(
+    "n_forced, random_kills",
+    [(3, False), pytest.param(len(KILLS), True, marks=pytest.mark.slow)],
+    ids=["three-forced", "eight"],
+)
+def test_kills_in_a_row_then_resume_is_bit_identical(
+    tmp_path, reference, n_forced, random_kills
+):
     env = crash.child_env()
     run_dir = tmp_path / "killed"
     rng = np.random.default_rng(11)
@@ -54,7 +64,7 @@ def test_eight_kills_in_a_row_then_resume_is_bit_identical(tmp_path, reference):
         ),
     ]
     stderr = []
-    for kill in [*KILLS, *randoms]:
+    for kill in [*KILLS[:n_forced], *(randoms if random_kills else [])]:
         rc, err = crash.run_child(crash.TOY_ARGS, run_dir, env, kill, timeout=300)
         stderr.append(err)
         assert rc == -signal.SIGKILL, f"{kill}: rc {rc}: {err}"
@@ -62,11 +72,13 @@ def test_eight_kills_in_a_row_then_resume_is_bit_identical(tmp_path, reference):
             leftovers = sorted(p.name for p in run_dir.iterdir())
             assert rundir.CONFIG not in leftovers
             assert any(".tmp-" in n for n in leftovers)
-    # the resume after the kill between the renames fell back to previous.msgpack
-    assert "latest.msgpack is missing; resuming from" in stderr[3]
     rc, err = crash.run_child(crash.TOY_ARGS, run_dir, env, None, timeout=300)
+    stderr.append(err)
     assert rc == 0, err
     assert crash.compare(run_dir, reference) == ""
+    # the resume after the kill between the renames fell back to previous.msgpack
+    between = [k.stage for k in KILLS].index("ckpt-between-renames")
+    assert "latest.msgpack is missing; resuming from" in stderr[between + 1]
 
 
 def test_compare_detects_a_different_run(tmp_path, reference):
