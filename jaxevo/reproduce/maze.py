@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import json
 import time
 from collections.abc import Mapping, Sequence
@@ -84,32 +83,30 @@ def _settings(arm: str, scale: Scale) -> dict[str, Any]:
 
 def _started_config_matches(path: Path, settings: Mapping[str, Any]) -> bool:
     """Whether an unfinished run directory was started with ``settings``."""
+    from jaxevo.runner import load_config
+
     try:
-        config = json.loads((path / "config.json").read_text())
-    except (OSError, ValueError):
+        config = load_config(path)
+    except ValueError:
         return False
     return (
-        config.get("task") == settings["task"]
-        and config.get("strategy") == settings["arm"]
-        and config.get("generations") == settings["generations"]
-        and config.get("pop_size") == settings["pop_size"]
-        and config.get("seeds") == list(range(settings["seeds"]))
-        and config.get("overrides") == settings["overrides"]
+        config.task == settings["task"]
+        and config.strategy == settings["arm"]
+        and config.generations == settings["generations"]
+        and config.pop_size == settings["pop_size"]
+        and list(config.seeds) == list(range(settings["seeds"]))
+        and dict(config.overrides) == settings["overrides"]
         and all(
-            config.get("strategy_options", {}).get(k) == v
+            config.strategy_options.get(k) == v
             for k, v in settings["strategy_options"].items()
         )
     )
 
 
-def _utc() -> str:
-    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-
-
 def run_arm(out: str | Path, arm: str, scale: Scale, log=print) -> Path:
     """Run (or resume, or keep) one arm's run directory ``out/<arm>``."""
-    from jaxevo.reproduce.runs import code_commit, machine
-    from jaxevo.runner import evolve, resume
+    from jaxevo.reproduce.runs import code_commit, machine, move_aside, utc
+    from jaxevo.runner import evolve, resume, rundir
 
     code = code_commit()
     settings = _settings(arm, scale)
@@ -121,18 +118,15 @@ def run_arm(out: str | Path, arm: str, scale: Scale, log=print) -> Path:
             return path
     resumable = not marker.is_file() and _started_config_matches(path, settings)
     if path.exists() and not resumable:
-        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
-        aside = path.with_name(f"{path.name}.stale-{stamp}")
-        path.rename(aside)
+        aside = move_aside(path, "stale")
         log(f"maze: {arm}: a run with other settings moved to {aside}")
-    started, t0 = _utc(), time.perf_counter()
-    if path.exists() and (path / "checkpoints").is_dir():
+    started, t0 = utc(), time.perf_counter()
+    if path.exists() and (path / rundir.CHECKPOINTS).is_dir():
         log(f"maze: {arm}: resuming the unfinished run in {path}")
         resume(path)
     else:
         if path.exists():  # started, but no checkpoint yet: start again
-            stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
-            path.rename(path.with_name(f"{path.name}.unfinished-{stamp}"))
+            move_aside(path, "unfinished")
         path.parent.mkdir(parents=True, exist_ok=True)
         log(f"maze: {arm}: running {TASK} ({started})")
         evolve(
@@ -151,7 +145,7 @@ def run_arm(out: str | Path, arm: str, scale: Scale, log=print) -> Path:
         "commit": code,
         "machine": machine(),
         "started": started,
-        "finished": _utc(),
+        "finished": utc(),
         "wall_s": round(wall, 1),
     }
     marker.write_text(json.dumps(record, indent=1) + "\n")
@@ -166,7 +160,7 @@ def arm_values(path: Path) -> dict[str, Any]:
 
     record = json.loads((path / MARKER).read_text())
     pop = record["settings"]["pop_size"]
-    _, metrics = rundir.read_metrics(path / "metrics.csv")
+    _, metrics = rundir.read_metrics(path / rundir.METRICS)
     solved = np.asarray(metrics["term_solved"])[:, 0, :] > 0.5  # (G, R)
     distance = np.asarray(metrics["term_distance"], np.float64)[:, 0, :]
     first = [int(np.argmax(c)) if c.any() else None for c in solved.T]
@@ -325,12 +319,11 @@ def _distance_figure(arms: Mapping[str, Mapping[str, Any]], path: Path) -> None:
 
 
 def write(values: Mapping[str, Any], doc: str | Path) -> None:
-    """Write the JSON beside the document, then the document rendered from it."""
-    doc = Path(doc)
-    doc.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(values, indent=1, sort_keys=True) + "\n"
-    doc.with_name(VALUES).write_text(text)
-    doc.write_text(render(json.loads(text)))
+    """Write the JSON (``maze.json``) beside the document, then the document
+    rendered from it."""
+    from jaxevo.reproduce import report
+
+    report.write(values, doc, values_name=VALUES, render_values=render)
 
 
 ARM_NAMES = {

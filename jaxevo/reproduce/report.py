@@ -1155,13 +1155,20 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def write(values: Mapping[str, Any], doc: str | Path) -> None:
-    """Write the JSON beside the document, then the document rendered from it."""
+def write(
+    values: Mapping[str, Any],
+    doc: str | Path,
+    *,
+    values_name: str = VALUES,
+    render_values: Callable[[Mapping[str, Any]], str] | None = None,
+) -> None:
+    """Write the JSON (``values_name``) beside the document, then the document
+    rendered from it (``render_values``, default this report's ``render``)."""
     doc = Path(doc)
     doc.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(values, indent=1, sort_keys=True) + "\n"
-    (doc.with_name(VALUES)).write_text(text)
-    doc.write_text(render(json.loads(text)))
+    (doc.with_name(values_name)).write_text(text)
+    doc.write_text((render_values or render)(json.loads(text)))
 
 
 # --------------------------------------------------------------------- render

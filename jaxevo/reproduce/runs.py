@@ -135,8 +135,17 @@ def _load() -> float | None:
         return None
 
 
-def _utc() -> str:
+def utc() -> str:
+    """Now, to the minute (UTC), as the markers store it."""
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def move_aside(path: Path, why: str) -> Path:
+    """Rename a run directory to ``NAME.<why>-<time>`` beside it; returns the new path."""
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
+    aside = path.with_name(f"{path.name}.{why}-{stamp}")
+    path.rename(aside)
+    return aside
 
 
 class FinalPopulation:
@@ -307,14 +316,12 @@ def run_experiment(
         return path
     if path.exists():
         why = "stale" if is_done(path) else "unfinished"
-        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%d-%H%M%S")
-        aside = path.with_name(f"{path.name}.{why}-{stamp}")
-        path.rename(aside)
+        aside = move_aside(path, why)
         reason = " (run with other settings)" if why == "stale" else ""
         article = "a" if why == "stale" else "an"
         log(f"reproduce: {exp.key}: {article} {why} run{reason} moved to {aside}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    started, t0, load_start = _utc(), time.perf_counter(), _load()
+    started, t0, load_start = utc(), time.perf_counter(), _load()
     log(f"reproduce: {exp.key}: running {exp.task} ({started})")
     if exp.post == "online":
         _online(path, exp)
@@ -333,7 +340,7 @@ def run_experiment(
         "machine": machine(),
         "commit": code,
         "started": started,
-        "finished": _utc(),
+        "finished": utc(),
         "wall_s": round(wall, 1),
         "load_average": [load_start, _load()],
     }
