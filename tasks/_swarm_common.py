@@ -11,6 +11,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxevo.numerics import matmul
+
 
 def net_size(n_in: int, n_hidden: int, n_out: int) -> int:
     """Genes of the net (weights and biases)."""
@@ -27,13 +29,13 @@ def net_forward(
     g = genome.astype(jnp.float32) * w_max
     if n_hidden == 0:
         w = g[: n_in * n_out].reshape(n_out, n_in)
-        return jnp.tanh(w @ x + g[n_in * n_out : (n_in + 1) * n_out])
+        return jnp.tanh(matmul(w, x) + g[n_in * n_out : (n_in + 1) * n_out])
     a = n_in * n_hidden
     w1, b1 = g[:a].reshape(n_hidden, n_in), g[a : a + n_hidden]
     b = a + n_hidden
     w2 = g[b : b + n_hidden * n_out].reshape(n_out, n_hidden)
     b2 = g[b + n_hidden * n_out : b + (n_hidden + 1) * n_out]
-    return jnp.tanh(w2 @ jnp.tanh(w1 @ x + b1) + b2)
+    return jnp.tanh(matmul(w2, jnp.tanh(matmul(w1, x) + b1)) + b2)
 
 
 def active_weights(genome: jax.Array, threshold: jax.Array, w_max: float) -> jax.Array:

@@ -99,6 +99,7 @@ from jaxevo.envs.world2d import (
     make_params,
 )
 from jaxevo.genome import RealEncoding
+from jaxevo.numerics import matmul
 from jaxevo.tasks import (
     EvalResult,
     Task,
@@ -308,8 +309,12 @@ class Foraging(Task):
             return jnp.zeros((N_HIDDEN,), jnp.float32)
 
         def step(hidden, inputs):
-            hidden = jax.nn.sigmoid(p.w_ih @ inputs + p.w_hh @ hidden + p.b_h)
-            motors = jax.nn.sigmoid(p.w_ho @ hidden + p.w_io @ inputs + p.b_o)
+            hidden = jax.nn.sigmoid(
+                matmul(p.w_ih, inputs) + matmul(p.w_hh, hidden) + p.b_h
+            )
+            motors = jax.nn.sigmoid(
+                matmul(p.w_ho, hidden) + matmul(p.w_io, inputs) + p.b_o
+            )
             return hidden, 2.0 * motors - 1.0, jnp.concatenate([hidden, motors])
 
         return Policy(init, step)

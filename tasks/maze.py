@@ -97,6 +97,7 @@ from jaxevo.genome import (
 )
 from jaxevo.genome import n_hidden as graph_hidden
 from jaxevo.nets import PNN, Izhikevich
+from jaxevo.numerics import matmul
 from jaxevo.tasks import (
     EvalResult,
     Task,
@@ -140,7 +141,7 @@ def mlp_apply(genome: jax.Array, shapes: Sequence[tuple], x: jax.Array) -> jax.A
     h = x
     n_layers = len(layers) // 2
     for i in range(n_layers):
-        h = h @ layers[2 * i] + layers[2 * i + 1]
+        h = matmul(h, layers[2 * i]) + layers[2 * i + 1]
         h = jnp.tanh(h) if i == n_layers - 1 else jax.nn.relu(h)
     return h
 

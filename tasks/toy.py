@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.tasks import EvalResult, Task, register
 
 N_IN, N_HIDDEN, N_OUT = 4, 4, 2
@@ -102,8 +103,8 @@ class ToyReach(Task):
 
         def step(pos, _):
             obs = jnp.concatenate([pos, env.target - pos])
-            hidden = jnp.tanh(obs @ w1 + b1)
-            out = jnp.tanh(hidden @ w2 + b2)
+            hidden = jnp.tanh(matmul(obs, w1) + b1)
+            out = jnp.tanh(matmul(hidden, w2) + b2)
             new_pos = pos + env.speed * out
             dist = jnp.linalg.norm(env.target - new_pos)
             heading = jnp.arctan2(out[1], out[0])

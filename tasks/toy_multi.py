@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.tasks import CoevolutionTask, EvalResult, TeamTask, register
 from jaxevo_tasks.toy import N_HIDDEN, _unpack
 
@@ -33,8 +34,8 @@ _GENOME = 4 * 4 + 4 + 4 * 2 + 2
 
 def _net(genome, obs):
     w1, b1, w2, b2 = _unpack(genome.astype(jnp.float32))
-    hidden = jnp.tanh(obs @ w1 + b1)
-    return jnp.tanh(hidden @ w2 + b2), hidden
+    hidden = jnp.tanh(matmul(obs, w1) + b1)
+    return jnp.tanh(matmul(hidden, w2) + b2), hidden
 
 
 def _active(genome, threshold):

@@ -6,6 +6,7 @@
 - ``Izhikevich``: spiking neurons, Izhikevich (2003) integration (paper 003).
 - ``Additive``: discrete-time additive tanh / sigmoid / linear network with input buffers
   (paper 000 ENS3; Elman and feed-forward nets as special cases).
+- ``MLP``: feed-forward multilayer perceptron (QDax's policy; ReLU hidden, tanh out).
 - ``decode``: motor mappings and spike-window decoding (papers 000, 002, 003).
 
 All follow the contract of ``jaxevo.nets.base``; ``make(name, **kwargs)`` builds one by
@@ -42,6 +43,7 @@ from jaxevo.nets.izhikevich import (
     IzhikevichParams,
     IzhikevichState,
 )
+from jaxevo.nets.mlp import MLP, MLP_ACTIVATIONS, MLPParams, MLPState
 from jaxevo.nets.pnn import PNN, PNN_ETA_VALUES, PNN_RULES, PNNParams, PNNState
 
 NETWORKS: dict[str, type] = {
@@ -49,6 +51,7 @@ NETWORKS: dict[str, type] = {
     "pnn": PNN,
     "izhikevich": Izhikevich,
     "additive": Additive,
+    "mlp": MLP,
 }
 
 
@@ -84,6 +87,10 @@ __all__ = [
     "CTRNN_VARIANTS",
     "IZHIKEVICH_PRESETS",
     "LOCOMOTION_TABLE",
+    "MLP",
+    "MLP_ACTIVATIONS",
+    "MLPParams",
+    "MLPState",
     "NETWORKS",
     "PNN",
     "PNN_ETA_VALUES",

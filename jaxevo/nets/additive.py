@@ -44,6 +44,7 @@ from jaxevo.nets._common import (
     saturate,
     uniform_fields,
 )
+from jaxevo.numerics import matmul
 
 ACTIVATIONS = ("tanh", "sigmoid", "linear")
 
@@ -142,7 +143,7 @@ class Additive:
         n_in = self.n_inputs
         inputs = jnp.asarray(inputs, jnp.float32)
         o = jnp.concatenate([inputs, state.o[n_in:]])
-        net = saturate(params.w[n_in:] @ o + params.b[n_in:])
+        net = saturate(matmul(params.w[n_in:], o) + params.b[n_in:])
         hidden = apply_activation(jnp.round(params.activation[n_in:]), net)
         o = jnp.concatenate([inputs, hidden])
         return AdditiveState(o=o), o

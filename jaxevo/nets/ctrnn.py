@@ -43,6 +43,7 @@ from jaxevo.nets._common import (
     saturate,
     uniform_fields,
 )
+from jaxevo.numerics import matmul
 
 CTRNN_VARIANTS = ("paper", "beer")
 
@@ -148,7 +149,7 @@ class CTRNN:
         """One forward-Euler step of length ``dt``; returns (state, A of the new state)."""
         self._check(params, state, inputs)
         y = state.y
-        drive = params.w @ state.a + params.w_in @ inputs
+        drive = matmul(params.w, state.a) + matmul(params.w_in, inputs)
         y = saturate(y + self.dt / params.tau * (-y + saturate(drive)))
         a = self.activation(params, y)
         return CTRNNState(y=y, a=a), a

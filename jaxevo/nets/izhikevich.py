@@ -65,6 +65,7 @@ from jaxevo.nets._common import (
     saturate,
     uniform_fields,
 )
+from jaxevo.numerics import matmul
 
 #: (a, b, c, d) of the named firing patterns of Izhikevich (2003), fig. 2.
 IZHIKEVICH_PRESETS = {
@@ -218,7 +219,7 @@ class Izhikevich:
         """One step of ``dt`` ms (two v half-steps, one u step); returns (state, spikes)."""
         self._check(params, state, inputs)
         current = saturate(
-            params.w @ state.spikes + params.w_in @ inputs, CURRENT_BOUND
+            matmul(params.w, state.spikes) + matmul(params.w_in, inputs), CURRENT_BOUND
         )
         half = 0.5 * self.dt
         v_max = V_PEAK if self.clip_peak else V_MAX

@@ -49,6 +49,7 @@ from jaxevo.nets._common import (
     saturate,
     uniform_fields,
 )
+from jaxevo.numerics import matmul
 
 PNN_RULES = ("plain", "postsynaptic", "presynaptic", "covariance")
 PNN_ETA_VALUES = (0.0, 0.3, 0.6, 1.0)
@@ -174,7 +175,7 @@ class PNN:
         external = jnp.concatenate(
             [jnp.asarray(inputs, jnp.float32), jnp.zeros((n - n_in,), jnp.float32)]
         )
-        a = jax.nn.sigmoid((state.w * sign[None, :]) @ state.a) + external
+        a = jax.nn.sigmoid(matmul(state.w * sign[None, :], state.a)) + external
         a = self._with_bias(saturate(a))
         halve = np.where(np.arange(n) < n_in, 0.5, 1.0).astype(np.float32)
         h = a * halve

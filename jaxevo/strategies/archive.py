@@ -47,6 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.types import WORST_FITNESS
 
 QD_METRICS = ("qd_score", "coverage", "max_fitness", "archive_size")
@@ -110,7 +111,7 @@ def nearest_index(descriptors: jax.Array, centroids: jax.Array) -> jax.Array:
     d = descriptors.astype(jnp.float32)
     dist = (
         jnp.sum(d**2, axis=1)[:, None]
-        - 2.0 * d @ centroids.T
+        - 2.0 * matmul(d, centroids.T)
         + jnp.sum(centroids**2, axis=1)[None, :]
     )
     return jnp.argmin(dist, axis=1).astype(jnp.int32)
@@ -137,7 +138,7 @@ def cvt_centroids(
         assign = nearest_index(samples, centroids)
         one_hot = jax.nn.one_hot(assign, n_centroids, dtype=jnp.float32)  # (N, C)
         counts = jnp.sum(one_hot, axis=0)
-        sums = one_hot.T @ samples
+        sums = matmul(one_hot.T, samples)
         moved = sums / jnp.maximum(counts, 1.0)[:, None]
         return jnp.where(counts[:, None] > 0, moved, centroids)
 

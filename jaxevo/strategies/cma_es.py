@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.strategies.base import (
     Strategy,
     StrategyState,
@@ -165,7 +166,7 @@ class CMAES(Strategy):
 
     def _ask(self, key, state):
         z = jax.random.normal(key, (self.pop_size, self.genome_size))
-        y = (z * state.D) @ state.B.T
+        y = matmul(z * state.D, state.B.T)
         return self.clip(state.mean + state.sigma * y), state
 
     def _tell(self, state, genomes, fitness, valid):
@@ -174,11 +175,11 @@ class CMAES(Strategy):
         chi_n = expected_norm(n)
         w = rank_weights(p.weights, fitness, valid)
         y = (genomes - state.mean) / state.sigma
-        y_w = jnp.maximum(w, 0.0) @ y
+        y_w = matmul(jnp.maximum(w, 0.0), y)
         mean = state.mean + p.c_mean * state.sigma * y_w
 
         # C^{-1/2} y = B diag(1/D) B^T y; its norm is |diag(1/D) B^T y|.
-        invsqrt_y_w = state.B @ ((state.B.T @ y_w) / state.D)
+        invsqrt_y_w = matmul(state.B, matmul(state.B.T, y_w) / state.D)
         p_sigma = (1 - p.c_sigma) * state.p_sigma + jnp.sqrt(
             p.c_sigma * (2 - p.c_sigma) * p.mu_eff
         ) * invsqrt_y_w
@@ -197,11 +198,11 @@ class CMAES(Strategy):
         delta_h = (1 - h_sigma) * p.c_c * (2 - p.c_c)
 
         if self.active:
-            z_sq = jnp.sum(jnp.square((y @ state.B) / state.D), axis=1)
+            z_sq = jnp.sum(jnp.square(matmul(y, state.B) / state.D), axis=1)
             w_o = jnp.where(w < 0, w * n / jnp.maximum(z_sq, 1e-20), w)
         else:
             w_o = w
-        rank_mu = (w_o[:, None] * y).T @ y
+        rank_mu = matmul((w_o[:, None] * y).T, y)
         C = (
             (1 + p.c_1 * delta_h - p.c_1 - p.c_mu * jnp.sum(w)) * state.C
             + p.c_1 * jnp.outer(p_c, p_c)

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import full_precision
 from jaxevo.strategies.base import Strategy, StrategyState
 
 
@@ -128,18 +129,21 @@ class EvosaxStrategy(Strategy):
                 if init_genome is not None:
                     init_population = init_population.at[0].set(init_genome)
             fitness = jnp.full((self.pop_size,), jnp.inf, jnp.float32)
-            inner = self._algo.init(k_init, init_population, fitness, params.inner)
+            with full_precision():
+                inner = self._algo.init(k_init, init_population, fitness, params.inner)
             start = init_population[0]
         else:
             start = self.default_mean() if init_genome is None else init_genome
-            inner = self._algo.init(k_init, start, params.inner)
+            with full_precision():
+                inner = self._algo.init(k_init, start, params.inner)
         return EvosaxState(
             **self._base_state(params, start), inner=inner, tell_key=k_tell
         )
 
     def _ask(self, key, state):
         k_ask, k_tell = jax.random.split(key)
-        genomes, inner = self._algo.ask(k_ask, state.inner, state.params.inner)
+        with full_precision():
+            genomes, inner = self._algo.ask(k_ask, state.inner, state.params.inner)
         genomes = self.clip(jnp.asarray(genomes, jnp.float32))
         return genomes, state.replace(inner=inner, tell_key=k_tell)
 
@@ -149,7 +153,8 @@ class EvosaxStrategy(Strategy):
         lo = jnp.min(jnp.where(valid, neg, jnp.inf))
         worst = jnp.where(jnp.any(valid), hi + jnp.maximum(hi - lo, 1.0), 0.0)
         minimised = jnp.where(valid, neg, worst)
-        inner, _ = self._algo.tell(
-            state.tell_key, genomes, minimised, state.inner, state.params.inner
-        )
+        with full_precision():
+            inner, _ = self._algo.tell(
+                state.tell_key, genomes, minimised, state.inner, state.params.inner
+            )
         return state.replace(inner=inner)

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.strategies.base import Strategy, StrategyState, centred_ranks
 from jaxevo.strategies.optim import check_optimizer, optimizer_init, optimizer_step
 
@@ -115,9 +116,9 @@ class OpenES(Strategy):
         if self.antithetic and not self.bounded:
             # eps_{i+P/2} = -eps_i: read only the first half of the population.
             h = self.pop_size // 2
-            weighted = (u[:h] - u[h:]) @ (genomes[:h] - state.mean)
+            weighted = matmul(u[:h] - u[h:], genomes[:h] - state.mean)
         else:
-            weighted = u @ (genomes - state.mean)
+            weighted = matmul(u, genomes - state.mean)
         grad = weighted / (self.pop_size * state.sigma**2) - p.weight_decay * state.mean
         step, opt_state = optimizer_step(
             self.optimizer,

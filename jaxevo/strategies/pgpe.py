@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.strategies.base import Strategy, StrategyState, centred_ranks
 from jaxevo.strategies.optim import check_optimizer, optimizer_init, optimizer_step
 
@@ -107,13 +108,15 @@ class PGPE(Strategy):
         if self.bounded:
             # Clipped pairs are no longer symmetric: use every evaluated offset.
             y = genomes - state.mean
-            grad_mean = u @ y / n
-            grad_sigma = (u - baseline) @ (y * y - state.sigma**2) / (n * state.sigma)
+            grad_mean = matmul(u, y) / n
+            grad_sigma = matmul(u - baseline, y * y - state.sigma**2) / (
+                n * state.sigma
+            )
         else:
             y = genomes[:h] - state.mean
-            grad_mean = (u[:h] - u[h:]) @ y / n
+            grad_mean = matmul(u[:h] - u[h:], y) / n
             pair = u[:h] + u[h:] - 2.0 * baseline
-            grad_sigma = pair @ (y * y - state.sigma**2) / (n * state.sigma)
+            grad_sigma = matmul(pair, y * y - state.sigma**2) / (n * state.sigma)
         step, opt_state = optimizer_step(
             self.optimizer,
             grad_mean,

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.strategies.base import Strategy, StrategyState
 from jaxevo.strategies.cma_es import (
     CMAESParams,
@@ -79,7 +80,7 @@ class SepCMAES(Strategy):
         chi_n = expected_norm(n)
         w = jnp.maximum(rank_weights(p.weights, fitness, valid), 0.0)
         y = (genomes - state.mean) / state.sigma
-        y_w = w @ y
+        y_w = matmul(w, y)
         mean = state.mean + p.c_mean * state.sigma * y_w
         p_sigma = (1 - p.c_sigma) * state.p_sigma + jnp.sqrt(
             p.c_sigma * (2 - p.c_sigma) * p.mu_eff
@@ -99,7 +100,7 @@ class SepCMAES(Strategy):
         C = (
             (1 + p.c_1 * delta_h - p.c_1 - p.c_mu * jnp.sum(w)) * state.C
             + p.c_1 * p_c * p_c
-            + p.c_mu * (w @ (y * y))
+            + p.c_mu * matmul(w, y * y)
         )
         C = jnp.where(C > 0, C, jnp.nan)
         return state.replace(mean=mean, sigma=sigma, p_sigma=p_sigma, p_c=p_c, C=C)

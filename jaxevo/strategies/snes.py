@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from jaxevo.numerics import matmul
 from jaxevo.strategies.base import (
     Strategy,
     StrategyState,
@@ -86,8 +87,8 @@ class SNES(Strategy):
         ranks = ranks_from_order(descending_order(fitness))
         u = jnp.asarray(snes_utilities(self.pop_size))[ranks]
         z = (genomes - state.mean) / state.sigma
-        grad_mean = u @ z
-        grad_sigma = u @ (z * z - 1.0)
+        grad_mean = matmul(u, z)
+        grad_sigma = matmul(u, z * z - 1.0)
         return state.replace(
             mean=state.mean + p.lr_mean * state.sigma * grad_mean,
             sigma=state.sigma * jnp.exp(0.5 * p.lr_sigma * grad_sigma),

@@ -22,6 +22,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from jaxevo.numerics import full_precision
 from jaxevo.types import PRNGKey, PyTree
 
 
@@ -48,8 +49,10 @@ class BraxEnv:
 
     @property
     def observation_size(self) -> int:
-        """Length of the (flat) observation vector."""
-        return int(self.env.observation_size)
+        """Length of the (flat) observation vector (from the shape of a reset, which
+        ``eval_shape`` computes without staging brax's reset into a caller's trace)."""
+        state = jax.eval_shape(self.env.reset, jax.random.key(0))
+        return int(state.obs.shape[-1])
 
     @property
     def action_size(self) -> int:
@@ -60,7 +63,8 @@ class BraxEnv:
     def reset(self, key: PRNGKey, params: Any = None) -> Any:
         """brax ``reset`` (its state pytree); ``params`` is ignored."""
         del params
-        return self.env.reset(key)
+        with full_precision():
+            return self.env.reset(key)
 
     @functools.partial(jax.jit, static_argnums=0)
     def step(
@@ -73,7 +77,8 @@ class BraxEnv:
                 f"action must have shape ({self.action_size},), got {action.shape}."
             )
         action = jnp.clip(jnp.where(jnp.isfinite(action), action, 0.0), -1.0, 1.0)
-        state = self.env.step(state, action)
+        with full_precision():
+            state = self.env.step(state, action)
         info = {
             "reward": state.reward,
             "done": state.done,

@@ -24,6 +24,10 @@ environment is hashed by identity). On CPU, vmap at most a few hundred organisms
 call (a probe saw a vmapped ``mjx.step`` deadlock from ~512): chunk larger batches with
 ``jax.lax.map(..., batch_size=128)``. Compile once per morphology and batch over
 controllers: an MJX compile takes 10-30 s on CPU.
+
+MJX's physics is traced inside ``jaxevo.numerics.full_precision()``, so its matrix
+products are full float32 on a GPU too (JAX's default there is TF32, which moves contact
+solutions and positions by about 1e-3 relative per step).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from jaxevo.envs.organism.morphology import (
     random_tree,
     snake,
 )
+from jaxevo.numerics import full_precision, matmul
 from jaxevo.types import PRNGKey
 
 HALF_PI = math.pi / 2
@@ -290,7 +295,8 @@ class OrganismEnv:
             ctrl=jnp.zeros_like(d0.ctrl),
             qacc_warmstart=jnp.zeros_like(d0.qacc_warmstart),
         )
-        data = mjx.kinematics(self.model, data)
+        with full_precision():
+            data = mjx.kinematics(self.model, data)
         return OrganismState(
             data=data,
             commands=jnp.zeros(self.n_modules, jnp.float32),
@@ -328,7 +334,8 @@ class OrganismEnv:
         data = state.data.replace(ctrl=actuated * HALF_PI)
 
         def substep(d: mjx.Data, _: None) -> tuple[mjx.Data, None]:
-            return mjx.step(model, d), None
+            with full_precision():
+                return mjx.step(model, d), None
 
         data, _ = jax.lax.scan(substep, data, None, length=self.config.n_substeps)
         state = OrganismState(data=data, commands=clean, frame=state.frame + 1)
@@ -354,16 +361,16 @@ class OrganismEnv:
 
     def com_xy(self, state: OrganismState) -> jax.Array:
         """(2,) centre of mass of the whole organism in the plane."""
-        return jnp.asarray(self.body_weight) @ state.data.xipos[:, :2]
+        return matmul(jnp.asarray(self.body_weight), state.data.xipos[:, :2])
 
     def part_com_xy(self, state: OrganismState) -> jax.Array:
         """(n_parts, 2) centre of mass of each part (parts as listed in part_roots)."""
-        return jnp.asarray(self.part_weight) @ state.data.xipos[:, :2]
+        return matmul(jnp.asarray(self.part_weight), state.data.xipos[:, :2])
 
     def module_xy(self, state: OrganismState) -> jax.Array:
         """(n_modules, 2) position of each module in the plane (its hinge: the mean
         of its two halves' centres)."""
-        return jnp.asarray(self.module_weight) @ state.data.geom_xpos[:, :2]
+        return matmul(jnp.asarray(self.module_weight), state.data.geom_xpos[:, :2])
 
     def info(self, state: OrganismState) -> dict[str, jax.Array]:
         """Logged quantities: com_xy, part_com_xy, module_xy, undocked, finite."""

@@ -63,6 +63,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxevo.envs.world2d.geometry import UNROLL_MAX, cast_rays, segments_blocked
+from jaxevo.numerics import matmul
 
 IR_RAW_MAX = 1023.0
 LIGHT_RAW_DARK = 500.0
@@ -357,7 +358,7 @@ def camera(
     )
     pixels = jnp.where(t <= sensors.camera_range, shade, sensors.camera_background)
     onehot, count = sector_matrix(n_pixels, n_sectors)
-    return pixels, (pixels @ jnp.asarray(onehot)) / jnp.asarray(count)
+    return pixels, matmul(pixels, jnp.asarray(onehot)) / jnp.asarray(count)
 
 
 def rangefinder(x, y, heading, arena, robot, sensors, unroll_max: int = UNROLL_MAX):
