@@ -158,4 +158,14 @@ class MLP:
     ) -> tuple[MLPState, jax.Array]:
         """One forward pass; returns (the empty state, outputs)."""
         check_shape("MLP", "inputs", inputs, (self.n_inputs,))
+        if len(params.kernels) != len(self.layer_shapes):
+            raise ValueError(
+                f"MLP: params have {len(params.kernels)} layers, the spec "
+                f"{len(self.layer_shapes)}"
+            )
+        for i, (w, b, shape) in enumerate(
+            zip(params.kernels, params.biases, self.layer_shapes, strict=True)
+        ):
+            check_shape("MLP", f"kernel {i}", w, shape)
+            check_shape("MLP", f"bias {i}", b, (shape[1],))
         return state, self.apply(params, inputs)

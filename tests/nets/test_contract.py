@@ -16,6 +16,7 @@ SPECS = {
     "pnn": {"n_neurons": 8, "n_inputs": 3},
     "izhikevich": {"n_neurons": 5, "n_inputs": 3},
     "additive": {"n_nodes": 8, "n_inputs": 3},
+    "mlp": {"n_inputs": 3, "hidden": (6,), "n_outputs": 2},
 }
 NAMES = sorted(SPECS)
 NETS = {name: nets.make(name, **kwargs) for name, kwargs in SPECS.items()}
@@ -178,7 +179,7 @@ def test_wrong_shapes_raise(name):
         net.step(params, state, jnp.ones(net.n_inputs + 1))
     with pytest.raises(ValueError, match="inputs_seq must have shape"):
         nets.rollout(net, params, jax.random.key(0), jnp.ones((4, net.n_inputs + 1)))
-    size = "n_nodes" if name == "additive" else "n_neurons"
+    size = {"additive": "n_nodes", "mlp": "n_outputs"}.get(name, "n_neurons")
     other = nets.make(name, **(SPECS[name] | {size: SPECS[name][size] + 1}))
     with pytest.raises(ValueError, match="must have shape"):
         net.step(random_params(other, 0), state, jnp.ones(net.n_inputs))

@@ -103,6 +103,10 @@ def ir_response(d, ir_range, ir_d0):
     return falloff(d, ir_d0, ir_range)
 
 
+# Below this distance (m) a sensor touches an element (the table model's angle is then 0).
+TOUCH = 1e-6
+
+
 def make_ir_table(
     ir_range: float = 0.05,
     ir_d0: float = 0.01,
@@ -204,7 +208,10 @@ def ir_table(x, y, heading, arena, robot, sensors, bodies=None):
 
     def lookup(vx, vy, dist, shade, mask):
         # (vx, vy): from the sensor to the element's nearest point; angle off the axis.
+        # A sensor touching an element (closer than TOUCH) reads it head-on: there the
+        # direction of (vx, vy) is rounding noise, which differs between backends.
         angle = jnp.arctan2(jnp.abs(ux * vy - uy * vx), ux * vx + uy * vy)
+        angle = jnp.where(dist < TOUCH, 0.0, angle)
         value = shade * table_lookup(table, dist, angle, d_max)
         return jnp.max(jnp.where(mask, value, 0.0), axis=-1)
 
