@@ -19,6 +19,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from jaxevo.numerics import request_deterministic_gpu
+
 EXIT_BUG = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -501,6 +503,7 @@ def _resource_message(err: BaseException) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``jaxevo``; returns the exit code (2 for bad input)."""
+    request_deterministic_gpu()  # before JAX starts: same key, same GPU result
     _RUN_DIR[0] = None
     parser = build_parser()
     debug = os.environ.get("JAXEVO_DEBUG", "") not in ("", "0")

@@ -15,6 +15,12 @@ os.environ.setdefault(
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 
+# On a GPU (JAX_PLATFORMS=cuda), deterministic kernels as the jaxevo command uses.
+if os.environ["JAX_PLATFORMS"] != "cpu":
+    from jaxevo.numerics import request_deterministic_gpu
+
+    request_deterministic_gpu()
+
 
 def pytest_collection_modifyitems(config, items):
     """Tests marked ``slow`` (a long evolution or many subprocesses) run only with

@@ -207,3 +207,22 @@ def test_brax_reset_and_step_are_full_precision():
     key = jax.random.key(0)
     action = jnp.zeros(env.action_size)
     assert_full_precision(lambda k: env.step(k, env.reset(k), action), key)
+
+
+def test_deterministic_gpu_flag_is_added_once_and_respects_the_user():
+    from jaxevo.numerics import DETERMINISTIC_GPU_FLAG, request_deterministic_gpu
+
+    env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
+    assert request_deterministic_gpu(env)
+    assert env["XLA_FLAGS"] == f"--xla_cpu_max_isa=AVX2 {DETERMINISTIC_GPU_FLAG}"
+    assert not request_deterministic_gpu(env)
+    assert env["XLA_FLAGS"].count("deterministic") == 1
+    opted_out = {"JAXEVO_GPU_DETERMINISTIC": "0"}
+    assert not request_deterministic_gpu(opted_out) and "XLA_FLAGS" not in opted_out
+    own = {"XLA_FLAGS": "--xla_gpu_exclude_nondeterministic_ops=true"}
+    assert not request_deterministic_gpu(own)
+    empty = {}
+    assert (
+        request_deterministic_gpu(empty)
+        and empty["XLA_FLAGS"] == DETERMINISTIC_GPU_FLAG
+    )

@@ -172,8 +172,8 @@ def test_numpy_rollout_follows_jax_rollout(name):
     twin = export.numpy_net(net, params)
     start = export.state_to_numpy(net.init(params, KEY))
     state = twin.init(w=start.get("w"))
-    for f in start:
-        np.testing.assert_array_equal(state[f], start[f])
+    for f in start:  # equal on a CPU; a GPU's sigmoid may differ by an ulp
+        np.testing.assert_allclose(state[f], start[f], rtol=2.4e-7, atol=0)
     _, outs = twin.rollout(np.asarray(xs), state)
     np.testing.assert_allclose(outs, ref, rtol=1e-5, atol=1e-5)
 

@@ -22,6 +22,7 @@ import pytest
 
 from jaxevo import cli
 from jaxevo.runner import distributed, evolve, rundir, sharding
+from tests.backend import cpu_only
 from tests.run.test_sharding import (
     CMA,
     CMA_ARGS,
@@ -85,6 +86,7 @@ def _run_two_processes(tmp_path, out, extra_args=()):
     return outputs
 
 
+@cpu_only("fake CPU devices / processes equal one device bit for bit")
 def test_two_processes_equal_one_device(tmp_path, cma_reference):
     out = tmp_path / "two"
     (rc0, stdout0, err0), (rc1, stdout1, err1) = _run_two_processes(tmp_path, out)

@@ -24,6 +24,7 @@ from PIL import Image
 from jaxevo import checkpoint
 from jaxevo.runner import evolve, load_config, make_config, resume, rundir
 from jaxevo.tasks import EvalResult, Task
+from tests.backend import cpu_only
 from tests.cli_checks import inherited_xla_flags
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -82,6 +83,7 @@ def sweep_run(tmp_path_factory):
     return result, out
 
 
+@cpu_only("a sweep in one call equals separate runs bit for bit")
 def test_sweep_3x4_in_one_call_equals_12_separate_runs(sweep_run, single_runs):
     result, _ = sweep_run
     assert result.best_genomes.shape == (3, N_SEEDS, 30)
@@ -99,6 +101,7 @@ def test_sweep_3x4_in_one_call_equals_12_separate_runs(sweep_run, single_runs):
     )
 
 
+@cpu_only("a sweep in one call equals separate runs bit for bit")
 def test_strategy_param_sweep_equals_separate_runs():
     sweep = evolve(
         "toy-reach", seeds=[1], sweep={"strategy.lr_mean": ["0.5", "1"]}, **KW
@@ -409,6 +412,7 @@ def test_sigkill_mid_run_then_resume_is_bit_exact(tmp_path, cache_env):
     assert not list((killed / rundir.CHECKPOINTS).glob(f"*{checkpoint.TMP_MARK}*"))
 
 
+@cpu_only("fake CPU devices / processes equal one device bit for bit")
 def test_four_fake_cpu_devices_equal_one_device(tmp_path, single_runs, cache_env):
     env = dict(
         cache_env,

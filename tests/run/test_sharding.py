@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from jaxevo.runner import evolve, rundir, sharding
+from tests.backend import cpu_only
 from tests.cli_checks import inherited_xla_flags
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -144,6 +145,7 @@ def test_importing_the_runner_sizes_the_cpu_pool_before_jax_starts():
     assert json.loads(out[1]) == ["7", 4]  # an explicit NPROC is left alone
 
 
+@cpu_only("fake CPU devices / processes equal one device bit for bit")
 def test_cmaes_on_four_fake_devices_finishes_and_equals_one_device(
     tmp_path, cma_one_device
 ):
@@ -181,6 +183,7 @@ def test_plan_falls_back_to_seeds_then_sweep_points():
     )
 
 
+@cpu_only("fake CPU devices / processes equal one device bit for bit")
 def test_seed_and_sweep_sharding_equal_one_device_bit_for_bit(tmp_path):
     code = (
         "import json, sys; from jaxevo.runner import evolve; "
