@@ -24,7 +24,7 @@ from jaxevo.nets.additive import (
     AdditiveParams,
     AdditiveState,
 )
-from jaxevo.nets.base import Network, rollout
+from jaxevo.nets.base import ACCELERATOR_UNROLL, Network, default_unroll, rollout
 from jaxevo.nets.ctrnn import CTRNN, CTRNN_VARIANTS, CTRNNParams, CTRNNState
 from jaxevo.nets.decode import (
     LOCOMOTION_TABLE,
@@ -82,6 +82,7 @@ def make(name: str, **kwargs: Any) -> Network:
 
 
 __all__ = [
+    "ACCELERATOR_UNROLL",
     "ACTIVATIONS",
     "CTRNN",
     "CTRNN_VARIANTS",
@@ -111,6 +112,7 @@ __all__ = [
     "bits_to_index",
     "centered_speed",
     "decode_table",
+    "default_unroll",
     "make",
     "rectify",
     "rollout",

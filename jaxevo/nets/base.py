@@ -37,10 +37,32 @@ class Network(Protocol):
     def random_params(self, key: PRNGKey) -> PyTree: ...
 
 
+# Steps per iteration of a rollout's time loop on an accelerator. On an H100 a 10-neuron
+# CTRNN population of 10,000 ran 5.5x faster unrolled 10 times (Izhikevich 7x): the
+# loop's per-iteration overhead exceeds a small network's work (bench/scan_unroll.py).
+ACCELERATOR_UNROLL = 10
+
+
+def default_unroll(n_steps: int) -> int:
+    """Unroll factor of a time loop of ``n_steps``: 1 on the CPU, where unrolling slows
+    the program down (Izhikevich, pop 1,000: 1.6x slower at 4, 5.7x at 25) and would
+    change nothing else, ``ACCELERATOR_UNROLL`` elsewhere."""
+    if jax.default_backend() == "cpu":
+        return 1
+    return max(1, min(ACCELERATOR_UNROLL, n_steps))
+
+
 def rollout(
-    net: Network, params: PyTree, key: PRNGKey, inputs_seq: jax.Array
+    net: Network,
+    params: PyTree,
+    key: PRNGKey,
+    inputs_seq: jax.Array,
+    unroll: int | None = None,
 ) -> tuple[Any, jax.Array]:
     """Run ``net`` from ``init(params, key)`` over ``inputs_seq`` (T, n_inputs).
+
+    ``unroll``: steps per iteration of the ``lax.scan`` (None: ``default_unroll``); the
+    steps computed are the same.
 
     Returns:
       (final state, outputs of every step, float32 (T, n_neurons)).
@@ -56,4 +78,6 @@ def rollout(
     def body(st, x):
         return net.step(params, st, x)
 
-    return jax.lax.scan(body, state, inputs_seq)
+    if unroll is None:
+        unroll = default_unroll(inputs_seq.shape[0])
+    return jax.lax.scan(body, state, inputs_seq, unroll=unroll)
