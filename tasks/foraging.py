@@ -533,6 +533,11 @@ class GenerationTest:
     the random individuals are drawn from the other members. Tested for every sweep
     point and replication; rows accumulate in ``self.rows`` and, with a run directory,
     in ``generation_test.jsonl`` there.
+
+    ``params``: the task params the test runs with, one for every sweep point, or
+    ``point_params``: params stacked over the run's sweep points (leading axis S, as
+    the runner's ``Plan.task_params``), so that a run evolved with ``--set`` or
+    ``--sweep`` values (a light range, sensor noise) is tested under the same values.
     """
 
     def __init__(
@@ -540,29 +545,36 @@ class GenerationTest:
         task: Foraging,
         params: ForagingParams | None = None,
         *,
+        point_params: ForagingParams | None = None,
         seed: int = 0,
         n_trials: int = 5,
         n_random: int = 5,
         thresholds: Thresholds = DEFAULT_THRESHOLDS,
     ):
+        if params is not None and point_params is not None:
+            raise ValueError("GenerationTest: give params or point_params, not both")
         self.task = task
         self.params = task.default_params() if params is None else params
+        self.point_params = point_params
         self.seed = seed
         self.thresholds = thresholds
         self.rows: list[dict[str, Any]] = []
 
-        def one(key, best, population):
+        def one(key, best, population, run_params):
             return generation_test(
                 task,
                 key,
                 best,
                 population,
-                self.params,
+                run_params,
                 n_trials=n_trials,
                 n_random=n_random,
             )
 
-        self._run = jax.jit(jax.vmap(jax.vmap(one)))
+        per_point = 0 if point_params is not None else None
+        self._run = jax.jit(
+            jax.vmap(jax.vmap(one, (0, 0, 0, None)), (0, 0, 0, per_point))
+        )
 
     def test(self, generation: int, states: Any) -> dict[str, Any]:
         """``generation_test`` of every (sweep point, replication) of GA states
@@ -578,7 +590,15 @@ class GenerationTest:
         n_points, n_seeds = best.shape[:2]
         base = jax.random.fold_in(jax.random.key(self.seed), generation)
         keys = jax.random.split(base, n_points * n_seeds).reshape(n_points, n_seeds)
-        return jax.device_get(self._run(keys, best, population))
+        if self.point_params is not None:
+            stacked = jax.tree_util.tree_leaves(self.point_params)[0].shape[0]
+            if stacked != n_points:
+                raise ValueError(
+                    f"GenerationTest: point_params hold {stacked} sweep points, the "
+                    f"states {n_points}"
+                )
+        run_params = self.params if self.point_params is None else self.point_params
+        return jax.device_get(self._run(keys, best, population, run_params))
 
     def __call__(self, info: Any) -> None:
         generation = info.generation - 1

@@ -191,13 +191,16 @@ def task_file(out: str | Path, exp: Experiment) -> Path:
     return path
 
 
-def _callbacks(exp: Experiment) -> list[Callable]:
+def _callbacks(exp: Experiment, config: Any) -> list[Callable]:
+    """The run's callbacks; the per-generation foraging test runs the run's own task
+    and params (its ``--set`` and sweep values), as the runner resolves them."""
     callbacks: list[Callable] = [FinalPopulation(exp.generations)]
     if exp.post == "foraging":
+        from jaxevo.runner.config import resolve
         from jaxevo_tasks.foraging import GenerationTest
 
-        task = experiment_task(exp)
-        callbacks.append(GenerationTest(task.quick_task() if exp.quick else task))
+        plan = resolve(config)
+        callbacks.append(GenerationTest(plan.task, point_params=plan.task_params))
     return callbacks
 
 
@@ -282,7 +285,7 @@ def _run(path: Path, exp: Experiment, out: str | Path, progress: bool) -> None:
         chunk=exp.chunk,
         quick=exp.quick,
     )
-    run(config, out=path, progress=progress, callbacks=_callbacks(exp))
+    run(config, out=path, progress=progress, callbacks=_callbacks(exp, config))
 
 
 def _online(path: Path, exp: Experiment) -> None:

@@ -266,3 +266,53 @@ def test_feedforward_evolution_beats_what_random_controllers_reach(tmp_path):
     assert first["random_fitness"].shape == (1, len(seeds), 3, 2)
     with pytest.raises(ValueError, match="population"):
         tester.test(0, result.states.replace(population=None))
+
+
+def test_generation_test_runs_each_sweep_point_with_its_own_params():
+    # The elite and the random members are tested under the run's params: point 0
+    # with the default 0.3 m light range equals the default test, point 1 (0.05 m, as
+    # an evolution run with --set env.sensors.light_range=0.05) sees less light.
+    task = dataclasses.replace(TINY_FF, n_steps=30)
+    default = task.default_params()
+    short = default.replace(
+        env=default.env.replace(
+            sensors=default.env.sensors.replace(light_range=jnp.float32(0.05))
+        )
+    )
+    stacked = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), default, short)
+    genomes = jax.random.uniform(
+        jax.random.key(3), (2, 1, 4, task.genome_size), minval=-1.0, maxval=1.0
+    )
+    population = jnp.concatenate([genomes, genomes], axis=0)[:2]
+    states = type("States", (), {"population": population})()
+    per_point = fo.GenerationTest(task, point_params=stacked, n_trials=2, n_random=2)
+    plain = fo.GenerationTest(task, n_trials=2, n_random=2)
+    got = per_point.test(0, states)
+    want = plain.test(0, states)
+    np.testing.assert_array_equal(got["best_fitness"][0], want["best_fitness"][0])
+    light = got["best_stats"].light_mean
+    assert np.all(np.asarray(light)[1] <= np.asarray(light)[0])
+    assert not np.array_equal(np.asarray(light)[1], np.asarray(light)[0])
+    with pytest.raises(ValueError, match="not both"):
+        fo.GenerationTest(task, default, point_params=stacked)
+
+
+def test_reproduce_tests_a_foraging_reading_under_its_own_set_values():
+    from jaxevo.reproduce import experiments, runs
+    from jaxevo.runner import make_config
+
+    exp = next(
+        e
+        for e in experiments.experiments("quick", ("001",))
+        if e.overrides.get("env.sensors.light_range") == 0.15
+    )
+    config = make_config(
+        exp.task,
+        seeds=exp.seeds,
+        overrides=dict(exp.overrides),
+        quick=exp.quick,
+        generations=exp.generations,
+    )
+    tester = runs._callbacks(exp, config)[-1]
+    light_range = np.asarray(tester.point_params.env.sensors.light_range)
+    np.testing.assert_array_equal(light_range, np.float32([0.15]))
