@@ -64,7 +64,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -96,8 +95,7 @@ from jaxevo.genome import (
     vector_to_graph,
 )
 from jaxevo.genome import n_hidden as graph_hidden
-from jaxevo.nets import PNN, Izhikevich
-from jaxevo.numerics import matmul
+from jaxevo.nets import MLP, PNN, Izhikevich
 from jaxevo.tasks import (
     EvalResult,
     Task,
@@ -119,31 +117,6 @@ N_RADAR = 4
 
 
 # ---------------------------------------------------------------- controllers
-
-
-def mlp_shapes(n_inputs: int, hidden: Sequence[int], n_outputs: int) -> list:
-    """Kernel and bias shapes of an MLP, layer by layer: [(in, out), (out,), ...]."""
-    sizes = [n_inputs, *hidden, n_outputs]
-    shapes = []
-    for a, b in zip(sizes[:-1], sizes[1:], strict=True):
-        shapes += [(a, b), (b,)]
-    return shapes
-
-
-def mlp_apply(genome: jax.Array, shapes: Sequence[tuple], x: jax.Array) -> jax.Array:
-    """QDax's ``MLP``: ReLU hidden layers, tanh output; genome = kernels and biases
-    flattened layer by layer (kernel ``(in, out)`` row-major, then bias)."""
-    offset, layers = 0, []
-    for shape in shapes:
-        n = math.prod(shape)
-        layers.append(genome[offset : offset + n].reshape(shape))
-        offset += n
-    h = x
-    n_layers = len(layers) // 2
-    for i in range(n_layers):
-        h = matmul(h, layers[2 * i]) + layers[2 * i + 1]
-        h = jnp.tanh(h) if i == n_layers - 1 else jax.nn.relu(h)
-    return h
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -169,9 +142,9 @@ class Controller:
 
     def _build(self) -> dict[str, Any]:
         n_in, h = self.n_inputs, self.n_hidden
-        if self.kind == "mlp":
-            shapes = mlp_shapes(n_in, (h,) if h else (), 2)
-            return {"shapes": shapes, "size": sum(math.prod(s) for s in shapes)}
+        if self.kind == "mlp":  # QDax's MLP: ReLU hidden layer, tanh outputs
+            net = MLP(n_inputs=n_in, hidden=(h,) if h else (), n_outputs=2)
+            return {"net": net, "size": net.n_params}
         if self.kind == "additive":
             net, gmap = additive_encoding(
                 n_in, h, 2, recurrence="none", bias=True, w_max=5.0, b_max=2.0
@@ -212,10 +185,11 @@ class Controller:
         """The controller a genome encodes: inputs (n_inputs,) -> commands (2,)."""
         b = self._built
         if self.kind == "mlp":
-            shapes = b["shapes"]
+            net = b["net"]
+            params = net.from_flat(genome)
 
             def step(state, x):
-                out = mlp_apply(genome, shapes, x)
+                out = net.apply(params, x)
                 return state, out, out
 
             return Policy(lambda key: jnp.zeros(()), step)

@@ -15,24 +15,21 @@ from jaxevo.tasks import get
 from jaxevo_tasks.maze import (
     CONTROLLERS,
     KheperaxMaze,
+    Controller,
     goal_radar,
-    mlp_apply,
-    mlp_shapes,
 )
 
 
-def test_mlp_matches_a_float64_reference():
-    shapes = mlp_shapes(5, (8,), 2)
-    size = sum(int(np.prod(s)) for s in shapes)
-    assert size == 66  # QDax MLP 5-8-2 (Kheperax's policy)
+def test_mlp_controller_is_qdax_mlp_and_matches_a_float64_reference():
+    controller = Controller("mlp", n_inputs=5, n_hidden=8)
+    assert controller.genome_size == 66  # QDax MLP 5-8-2 (Kheperax's policy)
     rng = np.random.default_rng(0)
-    genome, x = rng.normal(size=size), rng.normal(size=5)
+    genome, x = rng.normal(size=66), rng.normal(size=5)
     w0, b0 = genome[:40].reshape(5, 8), genome[40:48]
     w1, b1 = genome[48:64].reshape(8, 2), genome[64:]
     want = np.tanh(np.maximum(x @ w0 + b0, 0.0) @ w1 + b1)
-    got = mlp_apply(
-        jnp.asarray(genome, jnp.float32), shapes, jnp.asarray(x, jnp.float32)
-    )
+    policy = controller.policy(jnp.asarray(genome, jnp.float32))
+    _, got, _ = policy.step(policy.init(None), jnp.asarray(x, jnp.float32))
     np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5, atol=1e-6)
 
 
