@@ -1,4 +1,4 @@
-"""Time to the first generation of every registered paper task (issue 9, compile time).
+"""Time to the first generation of every registered paper task (compile time).
 
 For each paper task (``jaxevo list`` entries whose description starts with "paper":
 the toy and brax tasks are skipped) the exact program ``jaxevo run`` executes is built
@@ -21,7 +21,7 @@ Settings: ``paper`` is the task's own sizes (its generations / population / seed
 defaults), ``quick`` its ``--quick`` sizes. The full run measures the paper settings
 of every paper task (``--settings paper,quick`` adds the quick ones); ``--quick``
 measures the quick settings of obstacle-avoidance and snn-sine only, to finish in
-under 2 minutes on 2 CPU cores. Targets (issue 9): the first generation starts within
+under 2 minutes on 2 CPU cores. Targets: the first generation starts within
 60 s on 2 CPU cores and 30 s on a GPU.
 """
 

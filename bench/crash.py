@@ -1,4 +1,4 @@
-"""Crash safety (issue 11): SIGKILL runs at random moments and inside checkpoint writes,
+"""Crash safety: SIGKILL runs at random moments and inside checkpoint writes,
 resume them, and compare with an uninterrupted run bit for bit.
 
 Each trial is one run directory of a paper task (``obstacle-avoidance``, paper 000 A1,

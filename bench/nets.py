@@ -1,4 +1,4 @@
-"""Neuron-steps per second of the four network dynamics (issues 2 and 9).
+"""Neuron-steps per second of the four network dynamics.
 
 Each jaxevo figure times one jitted program: ``vmap`` over a population of a
 ``lax.scan`` of ``--steps`` ``net.step`` calls (10 neurons, 5 inputs, the same input
@@ -27,7 +27,7 @@ Peers, in the same run and on the same sizes:
   call includes host-device copies of parameters, inputs and the output trajectory,
   as in neat's own use). Skipped cleanly when CuPy or the path is missing.
 
-Targets (issue 9) on the CTRNN and Izhikevich rows: >= 1000x neat-python's CPU path
+Targets on the CTRNN and Izhikevich rows: >= 1000x neat-python's CPU path
 and >= 100x its CuPy evaluators. Populations: 1, 1000, 10000 (``--quick``) and
 100000 (full run, meant for the GPU).
 

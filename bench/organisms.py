@@ -1,6 +1,6 @@
 """Organism-steps per second of the MJX snake: raw ``mjx.step`` vs our env step.
 
-Setup (issue 8, paper 003 D3): the 5-module snake of ``jaxevo.envs.organism`` (timestep
+Setup (paper 003 D3): the 5-module snake of ``jaxevo.envs.organism`` (timestep
 0.01 s, 10 physics steps per control frame). One call runs ``FRAMES`` control frames for
 a batch of B snakes, ``lax.scan`` over frames (and over the 10 substeps inside a frame),
 ``vmap`` over the batch. On CPU a batch above ``--chunk`` (default 64) is split into

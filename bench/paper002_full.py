@@ -1,4 +1,4 @@
-"""Paper 002 at the paper's full settings in one process: issue 9's "time to science".
+"""Paper 002 at the paper's full settings in one process: the "time to science".
 
 All four tasks of ``tasks/paper002.py`` (rl-ctrnn, rl-pnn, lightswitch-ctrnn,
 lightswitch-pnn), each run through the runner's library API (``jaxevo.runner.evolve``)

@@ -1,4 +1,4 @@
-"""Run every benchmark in one process and print one table (issue 9's deliverable).
+"""Run every benchmark in one process and print one table.
 
 Usage::
 

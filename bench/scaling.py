@@ -1,4 +1,4 @@
-"""Weak and strong scaling of the runner over 1, 2, 4, 8 devices (issue 12).
+"""Weak and strong scaling of the runner over 1, 2, 4, 8 devices.
 
 For each task (``obstacle-avoidance``, the 2D world; ``organism-snake``, MJX, when it
 is registered) and each device count n, one compiled chunk of generations of the real

@@ -1,4 +1,4 @@
-"""Soak (issue 11): run a paper task for a long time (``--minutes``, or a number of
+"""Soak: run a paper task for a long time (``--minutes``, or a number of
 ``--generations``) into a run directory, with checkpoints and metrics written after
 every chunk, and sample host and device memory at intervals: they must stay flat (no
 growth from callbacks, logging or checkpoints).

@@ -1,4 +1,4 @@
-"""Reproduction rows of issue 7 (papers 000 and 003), all replications in one call each.
+"""Reproduction rows of papers 000 and 003, all replications in one call each.
 
 Rows: snn-sine best over R replications vs the paper's 991.79 / 1000 and the
 generation where the replication mean of the best reaches 900 ("acceptable"); the

@@ -1,6 +1,6 @@
 """Robot-steps per second of the 2D world with a CTRNN controller, vs a NumPy loop.
 
-Setup (issue 4): Khepera, 8 IR (ray model) + 8 ambient light sensors, a 1 m arena of
+Setup: Khepera, 8 IR (ray model) + 8 ambient light sensors, a 1 m arena of
 20 walls (4 box + 16 interior) and 8 cylinders, 2 lights; a 10-neuron CTRNN per robot
 (paper 002, eq. 2, dt = 1):
 

@@ -1,4 +1,4 @@
-"""Drawings of evolved networks and of network size over generations (issues 7, 10).
+"""Drawings of evolved networks and of network size over generations.
 
 ``draw_network``: one graph genome; ``draw_net``: any decoded network (CTRNN, PNN,
 Izhikevich, Additive, or their ``BiasInput`` / ``MaskedPNN`` wrappers; a PNN's

@@ -14,8 +14,8 @@ import pytest
 from jaxevo.tasks import get
 from jaxevo_tasks.maze import (
     CONTROLLERS,
-    KheperaxMaze,
     Controller,
+    KheperaxMaze,
     goal_radar,
 )
 
