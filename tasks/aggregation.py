@@ -56,8 +56,8 @@ from jaxevo.envs.world2d import (
     make_params,
     swarm_params,
 )
+from jaxevo.genome import GenomeMap, Policy, additive_encoding
 from jaxevo.tasks import EvalResult, Task, check_int_fields, register
-from jaxevo_tasks.obstacle import GenomeMap, Policy, additive_encoding
 
 N_IR, N_SECTORS = 8, 3
 ROBOT_SHADE = 0.2

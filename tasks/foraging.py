@@ -98,7 +98,7 @@ from jaxevo.envs.world2d import (
     foraging_arena,
     make_params,
 )
-from jaxevo.genome import RealEncoding
+from jaxevo.genome import GenomeMap, Policy, RealEncoding
 from jaxevo.numerics import matmul
 from jaxevo.tasks import (
     EvalResult,
@@ -107,7 +107,7 @@ from jaxevo.tasks import (
     check_int_fields,
     register,
 )
-from jaxevo_tasks.obstacle import NOISE_KINDS, GenomeMap, Policy, draw_replay
+from jaxevo_tasks.obstacle import NOISE_KINDS, draw_replay
 
 SQRT_TERMS = ("abs_diff", "paper")
 SPEED_TERMS = ("abs", "forward")

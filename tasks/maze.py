@@ -86,8 +86,13 @@ from jaxevo.envs.world2d import (
     trap_maze_arena,
 )
 from jaxevo.genome import (
+    GenomeMap,
     GraphSpec,
+    Policy,
     RealEncoding,
+    additive_encoding,
+    additive_weight_mask,
+    ctrnn_encoding,
     graph_vector_size,
     n_connections,
     output_indices,
@@ -102,13 +107,6 @@ from jaxevo.tasks import (
     check_choice_fields,
     check_int_fields,
     register,
-)
-from jaxevo_tasks.obstacle import (
-    GenomeMap,
-    Policy,
-    additive_encoding,
-    additive_weight_mask,
-    ctrnn_encoding,
 )
 
 CONTROLLERS = ("mlp", "additive", "ctrnn", "pnn", "spiking", "graph")

@@ -7,6 +7,8 @@ the params of a ``jaxevo.nets`` network:
 - ``BitEncoding`` (bits.py): n bits per parameter, plain or Gray, linear or tabled, with
   the paper-002 layouts ``paper002_ctrnn_bits`` (325 bits) and ``paper002_pnn_bits``
   (60 bits).
+- ``GenomeMap`` / ``Policy`` (controller.py): normalised genomes <-> a net's params, and
+  controllers as ``init`` / ``step`` pairs; ``additive_encoding``, ``ctrnn_encoding``.
 - ``GraphGenome`` / ``GraphSpec`` (graph.py): fixed ``max_nodes`` slots with node and
   connection masks and per-node parameters, decoding into any of the four dynamics.
 """
@@ -23,6 +25,15 @@ from jaxevo.genome.bits import (
     level_to_bits,
     paper002_ctrnn_bits,
     paper002_pnn_bits,
+)
+from jaxevo.genome.controller import (
+    RECURRENCES,
+    GenomeMap,
+    Policy,
+    active_connections,
+    additive_encoding,
+    additive_weight_mask,
+    ctrnn_encoding,
 )
 from jaxevo.genome.graph import (
     BIAS,
@@ -62,6 +73,13 @@ from jaxevo.genome.graph import (
 from jaxevo.genome.real import RealEncoding
 
 __all__ = [
+    "RECURRENCES",
+    "GenomeMap",
+    "Policy",
+    "active_connections",
+    "additive_encoding",
+    "additive_weight_mask",
+    "ctrnn_encoding",
     "BIAS",
     "DYNAMICS",
     "HIDDEN",

@@ -16,6 +16,7 @@ import jaxevo_tasks.foraging as fo
 from jaxevo import tasks as registry
 from jaxevo.analysis import MOVEMENTS
 from jaxevo.envs.world2d import Obs
+from jaxevo.genome import Policy
 from jaxevo.runner import evolve
 
 FF, REC = fo.FORAGING_FEEDFORWARD, fo.FORAGING_RECURRENT
@@ -30,7 +31,7 @@ EPUCK_RADIUS = 0.035
 
 
 def _constant_policy(command):
-    return fo.Policy(
+    return Policy(
         init=lambda key: jnp.zeros(()),
         step=lambda state, inputs: (state, command, jnp.zeros((1,))),
     )

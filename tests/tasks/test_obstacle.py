@@ -16,6 +16,7 @@ import pytest
 
 import jaxevo_tasks.obstacle as ob
 from jaxevo import tasks as registry
+from jaxevo.genome import Policy, additive_weight_mask
 from jaxevo.runner import evolve, resume
 from jaxevo.runner.inspect import replay
 
@@ -30,7 +31,7 @@ RADIUS = 0.0275
 
 
 def _constant_policy(command):
-    return ob.Policy(
+    return Policy(
         init=lambda key: jnp.zeros(()),
         step=lambda state, inputs: (state, command, jnp.zeros((1,))),
     )
@@ -161,7 +162,7 @@ def test_genome_map_round_trip_and_bounds():
     gmap = TASK.genome_map
     lowest = gmap.decode(-jnp.ones(gmap.size))
     highest = gmap.decode(jnp.ones(gmap.size))
-    mask = ob.additive_weight_mask(8, 2, 2, "none")
+    mask = additive_weight_mask(8, 2, 2, "none")
     np.testing.assert_array_equal(np.asarray(lowest.w)[mask], -5.0)
     np.testing.assert_array_equal(np.asarray(highest.w)[mask], 5.0)
     assert np.all(np.asarray(highest.w)[~mask] == 0.0)  # never a gene
