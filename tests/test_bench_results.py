@@ -1,11 +1,11 @@
-"""bench/RESULTS.md's GPU section is what bench/render_results.py makes of the committed
+"""bench/RESULTS.md's generated section is what bench/render_results.py makes of the committed
 result files, and the renderer reads benchmark logs and test runs correctly."""
 
 from bench import render_results as R
 from bench.common import Row, format_row
 
 
-def test_committed_gpu_section_renders_from_the_committed_files():
+def test_committed_section_renders_from_the_committed_files():
     text = R.RESULTS.read_text()
     assert R.current_section(text) == R.render(), (
         "bench/RESULTS.md is stale: run python bench/render_results.py"
