@@ -41,7 +41,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
 from bench.common import Report, Row, arg_parser, finish
 from jaxevo import tasks as task_registry
-from jaxevo.runner import compiled
+from jaxevo.runner import compiled, sharding
 from jaxevo.runner.config import make_config, resolve
 
 UNIT = "s"
@@ -66,7 +66,7 @@ def time_task(name: str, quick: bool) -> dict[str, float]:
     config = make_config(name, quick=quick, generations=1, chunk=1)
     t0 = time.perf_counter()
     plan = resolve(config, None)
-    mesh = compiled.make_mesh(plan.n_devices)
+    mesh = sharding.make_mesh(plan.n_devices)
     init = compiled.build_init(plan.task, plan.strategy, mesh)
     states = jax.block_until_ready(init(plan.strategy_params, plan.seeds))
     t_init = time.perf_counter()

@@ -92,12 +92,12 @@ def population_params(net, pop: int):
     return jax.jit(jax.vmap(net.random_params))(keys), keys
 
 
-def population_rollout(net, trajectory: bool = False):
+def population_rollout(net, trajectory: bool = False, unroll: int | None = None):
     """jitted ``(params, keys, xs) -> (final states, time-summed outputs)``, vmapped.
 
     Default: a ``lax.scan`` of ``net.step`` that sums the outputs in its carry, the
-    loop a task's fitness runs, unrolled as ``nets.default_unroll`` says (10 steps per
-    iteration on a GPU, none on the CPU). ``trajectory=True``: ``nets.rollout``, which returns
+    loop a task's fitness runs, unrolled ``unroll`` steps per iteration (None: as
+    ``nets.default_unroll`` says, 10 on a GPU, none on the CPU). ``trajectory=True``: ``nets.rollout``, which returns
     every step's outputs (T, pop, N), summed afterwards.
     """
 
@@ -108,7 +108,8 @@ def population_rollout(net, trajectory: bool = False):
             return (state, total + out), None
 
         start = (net.init(params, key), jnp.zeros((net.n_neurons,), jnp.float32))
-        return jax.lax.scan(body, start, xs, unroll=nets.default_unroll(len(xs)))[0]
+        steps = nets.default_unroll(len(xs)) if unroll is None else unroll
+        return jax.lax.scan(body, start, xs, unroll=steps)[0]
 
     def full(params, key, xs):
         state, outs = nets.rollout(net, params, key, xs)

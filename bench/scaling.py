@@ -105,7 +105,7 @@ def measure(name: str, n_devices: int, pops: list[int], sizes: Sizes) -> dict:
             devices=n_devices,
         )
         plan = resolve(config, task)
-        mesh = compiled.make_mesh(plan.n_devices)
+        mesh = sharding.make_mesh(plan.n_devices)
         replicated = sharding.replicated(mesh)
         states = compiled.build_init(plan.task, plan.strategy, mesh)(
             plan.strategy_params, plan.seeds

@@ -18,53 +18,18 @@ import sys
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import jaxevo.envs.world2d as w2  # noqa: E402
 from bench import world2d as W  # noqa: E402
 from bench.common import Report, Row, arg_parser, finish, time_call  # noqa: E402
+from bench.nets import population_rollout  # noqa: E402
 from jaxevo import nets  # noqa: E402
 
 STEPS = 100
 UNROLLS = (1, 4, 10, 25)
-
-
-def net_rollout(net, unroll: int):
-    def summed(params, key, xs):
-        def body(carry, x):
-            state, total = carry
-            state, out = net.step(params, state, x)
-            return (state, total + out), None
-
-        start = (net.init(params, key), jnp.zeros((net.n_neurons,), jnp.float32))
-        return jax.lax.scan(body, start, xs, unroll=unroll)[0][1]
-
-    return jax.jit(jax.vmap(summed, in_axes=(0, 0, None)))
-
-
-def world_rollout(world, unroll: int):
-    """bench/world2d.py's closed-loop rollout with the time loop unrolled."""
-
-    def one(key, net, params):
-        k_reset, k_obs, k_run = jax.random.split(key, 3)
-        state = world.reset(k_reset, params)
-        obs = world.observe(k_obs, state, params)
-
-        def body(carry, k):
-            s, y, inputs, dist = carry
-            y, command = W.ctrnn_step(net, y, inputs)
-            s, obs, info = world.step(k, s, command, params)
-            inputs = jnp.concatenate([obs.ir, obs.light])
-            return (s, y, inputs, dist + info.displacement), None
-
-        inputs = jnp.concatenate([obs.ir, obs.light])
-        init = (state, jnp.zeros(W.N_NEURONS), inputs, 0.0)
-        keys = jax.random.split(k_run, W.N_STEPS)
-        return jax.lax.scan(body, init, keys, unroll=unroll)[0][3]
-
-    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
 
 def main(argv=None) -> Report:
@@ -82,8 +47,8 @@ def main(argv=None) -> Report:
             params = jax.jit(jax.vmap(net.random_params))(keys)
             reference = None
             for unroll in UNROLLS:
-                run = net_rollout(net, unroll)
-                out = np.asarray(run(params, keys, inputs))
+                run = population_rollout(net, unroll=unroll)
+                out = np.asarray(run(params, keys, inputs)[1])
                 reference = out if reference is None else reference
                 _, seconds = time_call(lambda r=run, p=params, k=keys: r(p, k, inputs))
                 report.add(
@@ -94,15 +59,15 @@ def main(argv=None) -> Report:
                         note=f"max |out - unroll 1| {np.max(np.abs(out - reference)):.2g}",
                     )
                 )
-    import jaxevo.envs.world2d as w2
-
     world = w2.World(W.CONFIG)
     params = w2.make_params(W.bench_arena(), w2.khepera())
     for pop in world_pops:
         ctrnns = W.ctrnn_params(jax.random.key(pop), pop)
         keys = jax.random.split(jax.random.key(pop + 1), pop)
         for unroll in (1, 4, 10):
-            run = world_rollout(world, unroll)
+            run = jax.jit(
+                jax.vmap(W.make_rollout(world, unroll=unroll), in_axes=(0, 0, None))
+            )
             _, seconds = time_call(
                 lambda r=run, k=keys, c=ctrnns: r(k, c, params), repeats=3
             )

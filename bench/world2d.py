@@ -147,8 +147,9 @@ def ctrnn_step(net, y, inputs):
     return y, 2.0 * out - 1.0
 
 
-def make_rollout(world: w2.World, n_steps: int = N_STEPS):
-    """jit(vmap(one robot's closed-loop rollout)) -> per-robot distance travelled."""
+def make_rollout(world: w2.World, n_steps: int = N_STEPS, unroll: int = 1):
+    """One robot's closed-loop rollout -> distance travelled (``unroll`` steps per
+    iteration of its time loop)."""
 
     def one(key, net, params):
         k_reset, k_obs, k_run = jax.random.split(key, 3)
@@ -167,7 +168,8 @@ def make_rollout(world: w2.World, n_steps: int = N_STEPS):
             ), None
 
         init = (state, jnp.zeros(N_NEURONS), jnp.concatenate([obs.ir, obs.light]), 0.0)
-        (_, _, _, dist), _ = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+        keys = jax.random.split(k_run, n_steps)
+        (_, _, _, dist), _ = jax.lax.scan(body, init, keys, unroll=unroll)
         return dist
 
     return one

@@ -28,7 +28,6 @@ import jax
 import jax.numpy as jnp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from jaxevo.runner import sharding
 from jaxevo.tasks.coevolution import is_coevolution
 from jaxevo.tasks.teams import is_heterogeneous_team, team_fitness
 from jaxevo.types import WORST_FITNESS, clean_fitness, valid_mean_std
@@ -41,11 +40,6 @@ RECORD_PREFIX = "record:"
 _INIT_STREAM, _GENERATION_STREAM = 0, 1
 _CACHE: collections.OrderedDict = collections.OrderedDict()
 _CACHE_SIZE = 8
-
-
-def make_mesh(n_devices: int) -> Mesh:
-    """A 1-d mesh over ``n_devices`` devices of every process, axis ``"pop"``."""
-    return sharding.make_mesh(n_devices)
 
 
 def generation_key(seed_key: jax.Array, generation: jax.Array) -> jax.Array:

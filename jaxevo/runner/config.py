@@ -378,10 +378,9 @@ def params_for_point(
         check_not_static(task, config, task_params, values)
         task_params, strategy_params = P.apply(task_params, strategy_params, values)
     task.validate_params(task_params)
-    for method in ("check_params", "validate_params"):
-        validate = getattr(strategy, method, None)
-        if callable(validate):
-            validate(strategy_params)
+    check = getattr(strategy, "check_params", None)
+    if callable(check):
+        check(strategy_params)
     return task_params, strategy_params
 
 

@@ -300,7 +300,7 @@ def _restore(plan: Plan, run_dir: Path, warn) -> tuple[int, PyTree, dict, float]
                 f"{ckpt_dir}, or start a new run with another --out"
             )
         return 0, None, {}, 0.0  # killed before its first checkpoint: start again
-    mesh = compiled.make_mesh(plan.n_devices)
+    mesh = sharding.make_mesh(plan.n_devices)
     template = jax.eval_shape(lambda: _init_states(plan, mesh))
     ckpt = checkpoint.load_latest(
         ckpt_dir, template, warn=warn or (lambda m: warnings.warn(m, stacklevel=3))
@@ -344,7 +344,7 @@ def _loop(
     t_start = time.perf_counter()
     if progress and (start or (0,))[0] < config.generations:
         _progress_line("compiling the run (once; the generations follow)...")
-    mesh = compiled.make_mesh(plan.n_devices)
+    mesh = sharding.make_mesh(plan.n_devices)
     replicated = NamedSharding(mesh, PartitionSpec())
     task_params = jax.device_put(plan.task_params, replicated)
     seeds = jax.device_put(plan.seeds, replicated)

@@ -292,9 +292,3 @@ def sweep_points(sweep: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
 def stack(trees: Sequence[PyTree]) -> PyTree:
     """Stack equally-shaped pytrees along a new leading axis."""
     return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)
-
-
-def jsonable(value: Any) -> Any:
-    """A parsed value as JSON (scalar or nested list)."""
-    array = np.asarray(value)
-    return array.item() if array.ndim == 0 else array.tolist()

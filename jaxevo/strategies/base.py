@@ -406,18 +406,6 @@ def tree_where(cond: jax.Array, on_true: PyTree, on_false: PyTree) -> PyTree:
     )
 
 
-def all_finite(tree: PyTree) -> jax.Array:
-    """True if every inexact (float) leaf of ``tree`` is finite everywhere."""
-    leaves = [
-        jnp.all(jnp.isfinite(x))
-        for x in jax.tree_util.tree_leaves(tree)
-        if hasattr(x, "dtype") and jnp.issubdtype(x.dtype, jnp.inexact)
-    ]
-    if not leaves:
-        return jnp.asarray(True)
-    return jnp.all(jnp.stack(leaves))
-
-
 def introduces_non_finite(old: PyTree, new: PyTree) -> jax.Array:
     """True if some float that is finite in ``old`` is not finite in ``new``.
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from jaxevo import nets, strategies
-from jaxevo.runner import compiled, make_config
+from jaxevo.runner import compiled, make_config, sharding
 from jaxevo.runner import params as P
 from jaxevo.runner.config import make_strategy
 from jaxevo.strategies.base import Strategy
@@ -301,7 +301,7 @@ def test_runner_counts_poisoned_individuals_and_stays_finite():
         "snes", pop_size=8, genome_size=task.genome_size, low=task.low, high=task.high
     )
     strategy = Poisoned(8, task.genome_size, task.low, task.high, inner=inner)
-    mesh = compiled.make_mesh(1)
+    mesh = sharding.make_mesh(1)
     strategy_params = P.stack([P.normalize(strategy.default_params())] * 2)
     task_params = P.stack([P.normalize(task.default_params())] * 2)
     seeds = np.asarray([0, 1, 2], np.int32)
