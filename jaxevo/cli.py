@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from jaxevo.numerics import request_deterministic_gpu
+from jaxevo.determinism import request_deterministic_gpu
 
 EXIT_BUG = 1
 EXIT_USAGE = 2

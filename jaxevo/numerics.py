@@ -12,12 +12,7 @@ Code jaxevo calls but does not own (evosax's algorithms, MuJoCo MJX's physics, b
 traced inside ``full_precision()``: JAX's scoped ``default_matmul_precision`` context,
 which sets the precision of the products traced within it and of nothing else.
 
-A GPU run is also made repeatable: XLA's GPU scatter-adds (MuJoCo MJX's contact and
-inertia sums, archive insertions) use atomics by default, whose order varies from run to
-run, so the same key gave other trajectories. ``request_deterministic_gpu`` adds
-``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS``; the ``jaxevo`` command does so
-before JAX starts (``JAXEVO_GPU_DETERMINISTIC=0`` opts out), and a Python user calls it
-before the first JAX computation. It changes nothing on a CPU.
+A GPU run is also made repeatable by ``jaxevo.determinism`` (deterministic GPU kernels).
 
 A faster precision is an explicit option of the few places where it can be worth its speed
 (a large MLP policy, ``jaxevo.nets.MLP(precision="default")``): ``"default"`` is the
@@ -27,9 +22,6 @@ and checks that each matrix product in it is at full precision.
 """
 
 from __future__ import annotations
-
-import os
-from collections.abc import MutableMapping
 
 import jax
 import jax.numpy as jnp
@@ -61,19 +53,3 @@ def full_precision():
 def matmul(a, b, precision: jax.lax.Precision = HIGHEST) -> jax.Array:
     """``a @ b`` (``jnp.matmul`` semantics) at ``precision``, full float32 by default."""
     return jnp.matmul(a, b, precision=precision)
-
-
-DETERMINISTIC_GPU_FLAG = "--xla_gpu_deterministic_ops=true"
-
-
-def request_deterministic_gpu(environ: MutableMapping[str, str] = os.environ) -> bool:
-    """Add ``DETERMINISTIC_GPU_FLAG`` to ``XLA_FLAGS`` unless the user set a GPU
-    determinism flag already or ``JAXEVO_GPU_DETERMINISTIC=0``; returns whether it was
-    added. Only a JAX backend started afterwards sees it (call before computing)."""
-    if environ.get("JAXEVO_GPU_DETERMINISTIC", "1") == "0":
-        return False
-    flags = environ.get("XLA_FLAGS", "")
-    if "deterministic_ops" in flags or "exclude_nondeterministic_ops" in flags:
-        return False
-    environ["XLA_FLAGS"] = f"{flags} {DETERMINISTIC_GPU_FLAG}".strip()
-    return True

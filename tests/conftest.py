@@ -17,7 +17,7 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 
 # On a GPU (JAX_PLATFORMS=cuda), deterministic kernels as the jaxevo command uses.
 if os.environ["JAX_PLATFORMS"] != "cpu":
-    from jaxevo.numerics import request_deterministic_gpu
+    from jaxevo.determinism import request_deterministic_gpu
 
     request_deterministic_gpu()
 

@@ -210,7 +210,7 @@ def test_brax_reset_and_step_are_full_precision():
 
 
 def test_deterministic_gpu_flag_is_added_once_and_respects_the_user():
-    from jaxevo.numerics import DETERMINISTIC_GPU_FLAG, request_deterministic_gpu
+    from jaxevo.determinism import DETERMINISTIC_GPU_FLAG, request_deterministic_gpu
 
     env = {"XLA_FLAGS": "--xla_cpu_max_isa=AVX2"}
     assert request_deterministic_gpu(env)
